@@ -1,0 +1,217 @@
+"""Physical parameters of the gripper and the workpiece (spec §2–§3).
+
+All values are SI. Every field carries its unit and valid domain in its metadata, and every instance is
+validated at construction, so an invalid parameter set cannot exist. Variants come from
+:func:`dataclasses.replace`, which re-validates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from gripforce.errors import ParameterError
+
+__all__ = [
+    "HARD",
+    "KNOWN_BOX",
+    "SOFT",
+    "Box",
+    "Gripper",
+    "Params",
+    "Workpiece",
+    "param",
+]
+
+_INF = math.inf
+
+
+def param(
+    default: float,
+    unit: str,
+    *,
+    lo: float = 0.0,
+    hi: float = _INF,
+    lo_open: bool = True,
+    hi_open: bool = True,
+    doc: str = "",
+    why_lo: str = "",
+) -> Any:
+    """A float dataclass field with a unit and a valid domain ``(lo, hi)``.
+
+    ``lo_open``/``hi_open`` say whether the bound itself is excluded. ``why_lo`` explains, in error
+    messages, why the lower bound matters.
+    """
+    return field(
+        default=default,
+        metadata={
+            "unit": unit,
+            "lo": lo,
+            "hi": hi,
+            "lo_open": lo_open,
+            "hi_open": hi_open,
+            "doc": doc,
+            "why_lo": why_lo,
+        },
+    )
+
+
+def _domain_text(meta: Mapping[str, Any]) -> str:
+    lo, hi = meta["lo"], meta["hi"]
+    left = "(" if meta["lo_open"] else "["
+    right = ")" if (meta["hi_open"] or hi == _INF) else "]"
+    hi_s = "inf" if hi == _INF else f"{hi:g}"
+    return f"{left}{lo:g}, {hi_s}{right} {meta['unit']}"
+
+
+def check_value(name: str, value: object, meta: Mapping[str, Any]) -> float:
+    """Return ``value`` as a float if it lies in the domain described by ``meta``, else raise."""
+    domain = _domain_text(meta)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, value, domain, "expected a real number")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ParameterError(name, value, domain, "must be finite")
+    lo, hi = meta["lo"], meta["hi"]
+    below = v <= lo if meta["lo_open"] else v < lo
+    above = v >= hi if meta["hi_open"] else v > hi
+    if below or above:
+        raise ParameterError(name, value, domain, meta.get("why_lo", "") if below else "")
+    return v
+
+
+@dataclass(frozen=True, kw_only=True)
+class Params:
+    """Base for frozen, validated parameter sets whose fields are all floats made by :func:`param`."""
+
+    section: ClassVar[str] = "params"
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = check_value(f"{self.section}.{f.name}", getattr(self, f.name), f.metadata)
+            object.__setattr__(self, f.name, v)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    def to_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def describe_fields(cls) -> list[tuple[str, str, str, str]]:
+        """``(name, unit, domain, doc)`` for each field, for help texts and docs."""
+        return [
+            (f.name, f.metadata["unit"], _domain_text(f.metadata), f.metadata["doc"])
+            for f in dataclasses.fields(cls)
+        ]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Gripper(Params):
+    """The reference gripper: DC motor, rack and pinion, force sensor (spec §3).
+
+    Defaults are the spec's reference gripper (a 24 V, 20 W graphite-brush motor class).
+    """
+
+    section: ClassVar[str] = "gripper"
+
+    A_m: float = param(1.0, "V/V", doc="amplifier gain")
+    R_a: float = param(2.32, "ohm", doc="armature resistance")
+    k_t: float = param(0.0234, "N*m/A", doc="torque constant")
+    k_e: float = param(0.0234, "V*s/rad", doc="back-EMF constant")
+    J_m: float = param(1.13e-6, "kg*m^2", doc="motor and gearhead inertia")
+    B_m: float = param(0.0, "N*m*s/rad", lo_open=False, doc="motor viscous friction")
+    n: float = param(10.0, "1", doc="gear reduction ratio")
+    r: float = param(0.01, "m", doc="pinion radius")
+    m_r: float = param(0.3, "kg", doc="effective moving mass of the finger")
+    b_r: float = param(5.0, "N*s/m", lo_open=False, doc="finger viscous damping")
+    k_s: float = param(5e4, "N/m", doc="force-sensor stiffness")
+    b_s: float = param(
+        20.0,
+        "N*s/m",
+        doc="force-sensor damping",
+        why_lo="b_s = 0 gives the plant relative degree 2, so the equivalent control (29) is undefined",
+    )
+
+    # Lumped quantities at the finger (spec §2).
+    @property
+    def M(self) -> float:
+        """Lumped mass at the finger, ``m_r + (n/r)^2 J_m`` [kg]."""
+        return self.m_r + (self.n / self.r) ** 2 * self.J_m
+
+    @property
+    def B(self) -> float:
+        """Lumped damping at the finger, ``b_r + (n/r)^2 (B_m + k_t k_e / R_a)`` [N*s/m]."""
+        return self.b_r + (self.n / self.r) ** 2 * (self.B_m + self.k_t * self.k_e / self.R_a)
+
+    @property
+    def K_u(self) -> float:
+        """Stall force per volt, ``A_m n k_t / (r R_a)`` [N/V]; also the plant's DC gain."""
+        return self.A_m * self.n * self.k_t / (self.r * self.R_a)
+
+    @property
+    def hf_gain(self) -> float:
+        """Markov parameter ``C_p B_p = K_u b_s / M`` [N/(V*s)]; workpiece-independent."""
+        return self.K_u * self.b_s / self.M
+
+
+@dataclass(frozen=True, kw_only=True)
+class Workpiece(Params):
+    """The grasped workpiece: mass, spring and damper (spec §2). Defaults are the soft workpiece."""
+
+    section: ClassVar[str] = "workpiece"
+
+    m_w: float = param(0.1, "kg", doc="effective moving mass")
+    k_w: float = param(500.0, "N/m", doc="stiffness")
+    b_w: float = param(100.0, "N*s/m", lo_open=False, doc="damping")
+
+    @classmethod
+    def soft(cls) -> Workpiece:
+        """The paper's soft workpiece: k_w = 500 N/m, b_w = 100 N*s/m, m_w = 0.1 kg."""
+        return SOFT
+
+    @classmethod
+    def hard(cls) -> Workpiece:
+        """The paper's hard workpiece: k_w = 5000 N/m, b_w = 100 N*s/m, m_w = 0.1 kg."""
+        return HARD
+
+
+@dataclass(frozen=True, kw_only=True)
+class Box:
+    """The known range of the unknown workpiece parameters [N/m] and [N*s/m] (paper §2, §5)."""
+
+    k_w_min: float = 100.0
+    k_w_max: float = 1e4
+    b_w_min: float = 100.0
+    b_w_max: float = 1000.0
+
+    def __post_init__(self) -> None:
+        for name in ("k_w_min", "k_w_max", "b_w_min", "b_w_max"):
+            v = getattr(self, name)
+            unit = "N/m" if name.startswith("k") else "N*s/m"
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ParameterError(f"box.{name}", v, f"[0, inf) {unit}", "must be finite and non-negative")
+        if not self.k_w_min <= self.k_w_max:
+            raise ParameterError("box.k_w_max", self.k_w_max, f">= k_w_min = {self.k_w_min:g} N/m")
+        if not self.b_w_min <= self.b_w_max:
+            raise ParameterError("box.b_w_max", self.b_w_max, f">= b_w_min = {self.b_w_min:g} N*s/m")
+
+    def corners(self) -> list[Workpiece]:
+        """The four corners of the box, with the default mass."""
+        return [
+            Workpiece(k_w=k, b_w=b)
+            for k in (self.k_w_min, self.k_w_max)
+            for b in (self.b_w_min, self.b_w_max)
+        ]
+
+    def contains(self, wp: Workpiece) -> bool:
+        return self.k_w_min <= wp.k_w <= self.k_w_max and self.b_w_min <= wp.b_w <= self.b_w_max
+
+
+SOFT = Workpiece(m_w=0.1, k_w=500.0, b_w=100.0)
+HARD = Workpiece(m_w=0.1, k_w=5000.0, b_w=100.0)
+KNOWN_BOX = Box()

@@ -1,0 +1,103 @@
+"""Scenario files: TOML read with a schema that rejects unknown keys, wrong types and bad values.
+
+A scenario file has one table per configuration section, each with exactly the field names of the matching
+dataclass::
+
+    [gripper]      # gripforce.params.Gripper
+    k_s = 5e4
+    [workpiece]    # gripforce.params.Workpiece
+    k_w = 5000.0
+
+Missing keys take the defaults. Further sections (estimator, controller, protocol, sensor, simulation) are
+registered by the modules that own them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from gripforce.errors import ConfigError
+from gripforce.params import Gripper, Workpiece
+
+__all__ = ["dump_toml", "from_table", "load_tables", "replace_checked"]
+
+
+def replace_checked(obj: Any, section: str, data: Mapping[str, Any]) -> Any:
+    """``dataclasses.replace(obj, **data)``, but unknown keys are a :class:`ConfigError` naming them."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"[{section}] must be a table, got {type(data).__name__}")
+    known = {f.name for f in dataclasses.fields(obj) if f.init}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) in [{section}]: {', '.join(unknown)}; valid keys: {', '.join(sorted(known))}"
+        )
+    try:
+        return dataclasses.replace(obj, **dict(data))
+    except TypeError as exc:  # a value the dataclass cannot take at all
+        raise ConfigError(f"[{section}]: {exc}") from None
+
+
+def from_table(cls: type, section: str, data: Mapping[str, Any] | None) -> Any:
+    """Build ``cls`` from a TOML table, defaults for missing keys."""
+    return replace_checked(cls(), section, data or {})
+
+
+def load_tables(path: str | Path, allowed: Mapping[str, type]) -> dict[str, Any]:
+    """Read a TOML scenario file and build one object per table in ``allowed`` (defaults if absent).
+
+    Raises
+    ------
+    ConfigError
+        Unreadable file, bad TOML, an unknown table or key.
+    ParameterError
+        A value of the wrong type or outside its domain (the error names the key).
+    """
+    p = Path(path)
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read scenario file {str(p)!r}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+    unknown = sorted(set(raw) - set(allowed))
+    if unknown:
+        raise ConfigError(
+            f"{p}: unknown table(s) {', '.join(unknown)}; valid tables: {', '.join(sorted(allowed))}"
+        )
+    out: dict[str, Any] = {}
+    for name, cls in allowed.items():
+        out[name] = from_table(cls, name, raw.get(name))
+    return out
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dump_toml(tables: Mapping[str, Any], header: str = "") -> str:
+    """Write dataclass objects (or mappings) as TOML tables that :func:`load_tables` reads back exactly."""
+    lines = [f"# {h}" for h in header.splitlines()] if header else []
+    for name, obj in tables.items():
+        data = obj if isinstance(obj, Mapping) else {
+            f.name: getattr(obj, f.name) for f in dataclasses.fields(obj) if f.init
+        }
+        lines.append(f"[{name}]")
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in data.items())
+        lines.append("")
+    return "\n".join(lines)
+
+
+BASE_TABLES: dict[str, type] = {"gripper": Gripper, "workpiece": Workpiece}
