@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -23,6 +24,8 @@ __all__ = [
     "Gripper",
     "Params",
     "Workpiece",
+    "choice",
+    "flag",
     "param",
 ]
 
@@ -59,6 +62,16 @@ def param(
     )
 
 
+def flag(default: bool, doc: str = "") -> Any:
+    """A boolean dataclass field."""
+    return field(default=default, metadata={"kind": "bool", "unit": "", "doc": doc})
+
+
+def choice(default: str, choices: tuple[str, ...], doc: str = "") -> Any:
+    """A string dataclass field restricted to ``choices``."""
+    return field(default=default, metadata={"kind": "choice", "choices": choices, "unit": "", "doc": doc})
+
+
 def _domain_text(meta: Mapping[str, Any]) -> str:
     lo, hi = meta["lo"], meta["hi"]
     left = "(" if meta["lo_open"] else "["
@@ -70,7 +83,7 @@ def _domain_text(meta: Mapping[str, Any]) -> str:
 def check_value(name: str, value: object, meta: Mapping[str, Any]) -> float:
     """Return ``value`` as a float if it lies in the domain described by ``meta``, else raise."""
     domain = _domain_text(meta)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(name, value, domain, "expected a real number")
     v = float(value)
     if not math.isfinite(v):
@@ -91,8 +104,17 @@ class Params:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            v = check_value(f"{self.section}.{f.name}", getattr(self, f.name), f.metadata)
-            object.__setattr__(self, f.name, v)
+            name = f"{self.section}.{f.name}"
+            value = getattr(self, f.name)
+            kind = f.metadata.get("kind")
+            if kind == "bool":
+                if not isinstance(value, bool):
+                    raise ParameterError(name, value, "true or false")
+            elif kind == "choice":
+                if value not in f.metadata["choices"]:
+                    raise ParameterError(name, value, "one of " + ", ".join(map(repr, f.metadata["choices"])))
+            elif "lo" in f.metadata:
+                object.__setattr__(self, f.name, check_value(name, value, f.metadata))
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -104,10 +126,17 @@ class Params:
     @classmethod
     def describe_fields(cls) -> list[tuple[str, str, str, str]]:
         """``(name, unit, domain, doc)`` for each field, for help texts and docs."""
-        return [
-            (f.name, f.metadata["unit"], _domain_text(f.metadata), f.metadata["doc"])
-            for f in dataclasses.fields(cls)
-        ]
+        out = []
+        for f in dataclasses.fields(cls):
+            m = f.metadata
+            if m.get("kind") == "bool":
+                dom = "true or false"
+            elif m.get("kind") == "choice":
+                dom = " | ".join(m["choices"])
+            else:
+                dom = _domain_text(m)
+            out.append((f.name, m.get("unit", ""), dom, m.get("doc", "")))
+        return out
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -44,7 +44,7 @@ def replace_checked(obj: Any, section: str, data: Mapping[str, Any]) -> Any:
 
 def from_table(cls: type, section: str, data: Mapping[str, Any] | None) -> Any:
     """Build ``cls`` from a TOML table, defaults for missing keys."""
-    return replace_checked(cls(), section, data or {})
+    return replace_checked(cls(), section, data if data is not None else {})
 
 
 def load_tables(path: str | Path, allowed: Mapping[str, type]) -> dict[str, Any]:
