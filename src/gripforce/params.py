@@ -26,6 +26,7 @@ __all__ = [
     "Workpiece",
     "choice",
     "flag",
+    "integer",
     "param",
 ]
 
@@ -65,6 +66,11 @@ def param(
 def flag(default: bool, doc: str = "") -> Any:
     """A boolean dataclass field."""
     return field(default=default, metadata={"kind": "bool", "unit": "", "doc": doc})
+
+
+def integer(default: int, unit: str = "1", *, lo: int = 0, hi: int = 2**62, doc: str = "") -> Any:
+    """An integer dataclass field in ``[lo, hi]``."""
+    return field(default=default, metadata={"kind": "int", "unit": unit, "lo": lo, "hi": hi, "doc": doc})
 
 
 def choice(default: str, choices: tuple[str, ...], doc: str = "") -> Any:
@@ -110,6 +116,11 @@ class Params:
             if kind == "bool":
                 if not isinstance(value, bool):
                     raise ParameterError(name, value, "true or false")
+            elif kind == "int":
+                lo, hi = f.metadata["lo"], f.metadata["hi"]
+                if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not lo <= value <= hi:
+                    raise ParameterError(name, value, f"an integer in [{lo}, {hi}]")
+                object.__setattr__(self, f.name, int(value))
             elif kind == "choice":
                 if value not in f.metadata["choices"]:
                     raise ParameterError(name, value, "one of " + ", ".join(map(repr, f.metadata["choices"])))
@@ -131,6 +142,8 @@ class Params:
             m = f.metadata
             if m.get("kind") == "bool":
                 dom = "true or false"
+            elif m.get("kind") == "int":
+                dom = f"integer in [{m['lo']}, {m['hi']}]"
             elif m.get("kind") == "choice":
                 dom = " | ".join(m["choices"])
             else:

@@ -19,6 +19,7 @@ import numpy as np
 from gripforce.canonical import canonical_closed_form
 
 # --- estimator kinds -------------------------------------------------------------------------------------
+NONE = -1  # no estimator: the state keeps its initial values
 PAPER = 0
 RLS = 1
 PHYSICAL = 2
@@ -212,6 +213,8 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
 
     Advances the filters and the observer, then (if ``adapt``) the parameter estimate.
     """
+    if kind == NONE:
+        return
     nsamp = es[S_NSAMP]
     first = nsamp == 0.0
     zeta = np.empty(8)
