@@ -7,6 +7,8 @@ status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
 import json
 import math
 import sys
@@ -116,7 +118,69 @@ def _cmd_plant(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------------------------ scenario
+def positive_float(text: str) -> float:
+    v = _float(text)
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return v
+
+
+def add_scenario_flags(p: argparse.ArgumentParser, *, controller: bool = True) -> None:
+    """The flags shared by every command that runs a scenario (``--config`` and flags override it)."""
+    _add_workpiece_flags(p)
+    if controller:
+        p.add_argument("--controller", metavar="NAME", help="controller: vss, vss-ao, vss-bl, sta, pi, admittance")
+    p.add_argument("--estimator", metavar="NAME", help="estimator: none, paper, rls, physical")
+    p.add_argument("--ts", type=_float, metavar="TS", help="sample period Ts [s]")
+    p.add_argument("--noise-std", type=_float, metavar="N", help="sensor noise standard deviation [N]")
+    p.add_argument("--seed", type=int, metavar="SEED", help="noise seed")
+
+
+def scenario_from_args(args: argparse.Namespace, **protocol_changes: Any) -> Any:
+    """Build a :class:`gripforce.simulate.Scenario` from ``--config`` and the flags of :func:`add_scenario_flags`."""
+    from gripforce.simulate import Scenario, load_scenario
+
+    base = Scenario()
+    if getattr(args, "config", None):
+        base = load_scenario(args.config)
+    ch: dict[str, Any] = {}
+    wp = _workpiece_overrides(args)
+    if wp:
+        ch["workpiece"] = dataclasses.replace(base.workpiece, **wp)
+    name = getattr(args, "controller", None)
+    if name is not None:
+        from gripforce.controllers import check_name
+
+        check_name(name)
+        if name != base.controller:
+            ch["controller"] = name
+            ch["controller_config"] = None
+            if getattr(args, "estimator", None) is None:
+                ch["estimator"] = None
+    est = getattr(args, "estimator", None)
+    if est is not None and est != base.estimator:
+        ch["estimator"] = est
+        ch["estimator_config"] = None
+    if getattr(args, "ts", None) is not None:
+        ch["simulation"] = dataclasses.replace(base.simulation, sample_period_s=args.ts)
+    sensor = {}
+    if getattr(args, "noise_std", None) is not None:
+        sensor["noise_std_N"] = args.noise_std
+    if getattr(args, "seed", None) is not None:
+        sensor["seed"] = args.seed
+    if sensor:
+        ch["sensor"] = dataclasses.replace(base.sensor, **sensor)
+    if protocol_changes:
+        ch["protocol"] = dataclasses.replace(base.protocol, **protocol_changes)
+    return dataclasses.replace(base, **ch) if ch else base
+
+
 # ------------------------------------------------------------------------------------------- parser
+# Each further command lives in its own module with a ``register(subparsers)`` function.
+_COMMAND_MODULES: tuple[str, ...] = ("gripforce.cli_simulate",)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gripforce",
@@ -132,6 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_plant)
 
+    for mod in _COMMAND_MODULES:
+        importlib.import_module(mod).register(sub)
     return parser
 
 

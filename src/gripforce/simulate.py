@@ -52,7 +52,7 @@ class Protocol(Params):
     section: ClassVar[str] = "protocol"
 
     identification_s: float = param(1.0, "s", lo_open=False, doc="open-loop identification phase")
-    force_phase_s: float = param(1.0, "s", doc="closed-loop force phase")
+    force_phase_s: float = param(1.0, "s", lo_open=False, doc="closed-loop force phase")
     force_N: float = param(10.0, "N", doc="reference force level")
     reference: str = choice("step", ("step", "ramp", "trapezoid"), "shape of the force reference")
     ramp_s: float = param(0.1, "s", doc="rise time of the ramp and trapezoid references")

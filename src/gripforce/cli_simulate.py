@@ -1,0 +1,64 @@
+"""``gripforce simulate`` and ``gripforce reproduce``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from gripforce.cli import UsageError, _float, add_scenario_flags, print_json, scenario_from_args
+
+__all__ = ["register"]
+
+
+def _writable_dir(path: str) -> Path:
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        probe = d / ".gripforce-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"--out {path!r} is not a writable directory: {exc.strerror or exc}") from None
+    return d
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from gripforce.simulate import simulate
+
+    changes: dict[str, Any] = {}
+    if args.force is not None:
+        if not (math.isfinite(args.force) and args.force > 0):
+            raise UsageError(f"--force must be a positive finite force [N], got {args.force!r}")
+        changes["force_N"] = args.force
+    sc = scenario_from_args(args, **changes)
+    out_dir = _writable_dir(args.out) if args.out else None
+    res = simulate(scenario=sc)
+    if out_dir is not None:
+        res.save(out_dir)
+    if args.plot:
+        res.plot(args.plot)
+    summary = res.summary()
+    if args.json:
+        print_json(summary)
+        return 0
+    print(f"gripforce simulate: {sc.controller} with estimator {sc.estimator}, k_w = {sc.workpiece.k_w:g} N/m, "
+          f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s")
+    print(f"  termination            {res.termination}")
+    for key, val in res.metrics.items():
+        print(f"  {key:22s} {val:.6g}")
+    for key in ("k_w", "b_w", "m_w"):
+        if res.identified[key] is not None:
+            print(f"  identified {key:11s} {res.identified[key]:.6g}")
+    return 0
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("simulate", help="simulate one closed-loop experiment and report its metrics")
+    add_scenario_flags(p)
+    p.add_argument("--force", type=_float, metavar="N", help="reference force level [N]")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="DIR", help="write trace (CSV, Parquet), metrics.json and scenario.toml")
+    p.add_argument("--plot", metavar="FILE.png", help="plot force and input to this file")
+    p.set_defaults(func=_cmd_simulate)
