@@ -18,15 +18,11 @@ from typing import Any
 import numpy as np
 
 from gripforce import __version__
-from gripforce.errors import ConfigError, ParameterError
+from gripforce.errors import ConfigError, ParameterError, UsageError
 
 __all__ = ["main"]
 
 EXIT_USAGE = 2
-
-
-class UsageError(Exception):
-    """A command-line usage error: reported on stderr, exit status 2."""
 
 
 def _float(text: str) -> float:

@@ -54,6 +54,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from gripforce.reproduce import reproduce
+
+    out = _writable_dir(args.out)
+    paths, table = reproduce(out)
+    print(table)
+    print()
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser("simulate", help="simulate one closed-loop experiment and report its metrics")
     add_scenario_flags(p)
@@ -62,3 +74,7 @@ def register(sub: Any) -> None:
     p.add_argument("--out", metavar="DIR", help="write trace (CSV, Parquet), metrics.json and scenario.toml")
     p.add_argument("--plot", metavar="FILE.png", help="plot force and input to this file")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's Figs. 3 and 4 and the controller table")
+    p.add_argument("--out", metavar="DIR", default="out", help="output directory (default: ./out)")
+    p.set_defaults(func=_cmd_reproduce)

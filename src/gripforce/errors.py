@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "ParameterError"]
+__all__ = ["ConfigError", "ParameterError", "UsageError"]
 
 
 class ParameterError(ValueError):
@@ -31,3 +31,7 @@ class ParameterError(ValueError):
 
 class ConfigError(ValueError):
     """A scenario file or command line is malformed (unknown key, wrong type, bad syntax)."""
+
+
+class UsageError(ValueError):
+    """A command-line usage error: reported on stderr with exit status 2."""

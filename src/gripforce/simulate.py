@@ -456,10 +456,11 @@ def pack_cases(scenarios: Sequence[Scenario]) -> CaseArrays:
     est_cache: dict[Any, est.EstimatorSpec] = {}
     est_kind = -1
     ctrl_kind = 0
+    shared = dataclasses.replace(first.protocol, force_N=1.0)
     for i, sc in enumerate(scenarios):
-        if (sc.controller, sc.estimator, sc.sample_period_s, sc.protocol) != (
-                first.controller, first.estimator, Ts, first.protocol):
-            raise ConfigError("a batch shares its controller, estimator, sample period and protocol")
+        if (sc.controller, sc.estimator, sc.sample_period_s, dataclasses.replace(sc.protocol, force_N=1.0)) != (
+                first.controller, first.estimator, Ts, shared):
+            raise ConfigError("a batch shares its controller, estimator, sample period and protocol timing")
         plant = Plant(gripper=sc.gripper, workpiece=sc.workpiece)
         Ad[i], Bd[i] = plant.discretize(Ts)
         C[i] = plant.C

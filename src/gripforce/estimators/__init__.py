@@ -76,7 +76,7 @@ class PaperConfig(EstimatorConfig):
 
     section: ClassVar[str] = "estimator.paper"
 
-    gamma: float = param(20.0, "1/s", doc="normalised adaptation gain")
+    gamma: float = param(1000.0, "1/s", doc="normalised adaptation gain")
     deadzone_N: float = param(0.0, "N", lo_open=False, doc="no adaptation while |e1| is below this")
     sigma_per_s: float = param(0.0, "1/s", lo_open=False, doc="sigma-modification leakage towards theta_nom")
 

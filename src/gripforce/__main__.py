@@ -1,0 +1,7 @@
+"""``python -m gripforce``: the command line."""
+
+import sys
+
+from gripforce.cli import main
+
+sys.exit(main())

@@ -1,0 +1,62 @@
+"""Reproduce the paper's Figs. 3 and 4 and the controller comparison table (``gripforce reproduce``)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from gripforce.controllers import CONTROLLERS
+from gripforce.metrics import METRIC_NAMES
+from gripforce.params import HARD, SOFT
+from gripforce.simulate import Scenario, SimulationResult, simulate
+
+__all__ = ["reproduce"]
+
+WORKPIECES = {"soft": SOFT, "hard": HARD}
+
+
+def run_all() -> dict[tuple[str, str], SimulationResult]:
+    """Every controller on the soft and hard workpieces, reference protocol, noise-free."""
+    out = {}
+    for ctrl in CONTROLLERS:
+        for label, wp in WORKPIECES.items():
+            out[(ctrl, label)] = simulate(scenario=Scenario(controller=ctrl, workpiece=wp))
+    return out
+
+
+def format_table(results: dict[tuple[str, str], SimulationResult]) -> str:
+    """A fixed-width table of the key metrics."""
+    cols = [("overshoot_pct", "OS %", "{:8.3f}"), ("settling_time_s", "ts2% s", "{:8.3f}"),
+            ("steady_state_error_N", "sse N", "{:9.1e}"), ("ripple_N", "ripple N", "{:9.1e}"),
+            ("u_hf_rms_V", "u>50Hz V", "{:9.3f}"), ("u_reversals_per_s", "rev/s", "{:7.0f}")]
+    head = f"{'controller':11s} {'piece':5s} " + " ".join(f"{h:>{len(f.format(0.0))}s}" for _, h, f in cols)
+    lines = [head, "-" * len(head)]
+    for (ctrl, label), r in results.items():
+        vals = " ".join(f.format(r.metrics[k]) for k, _, f in cols)
+        lines.append(f"{ctrl:11s} {label:5s} {vals}")
+    return "\n".join(lines)
+
+
+def reproduce(out_dir: str | Path) -> tuple[list[Path], str]:
+    """Write ``fig3.png``, ``fig4.png`` and ``metrics.csv`` into ``out_dir``; returns the paths and the table."""
+    from gripforce.plotting import plot_paper_figure
+
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    results = run_all()
+    fig3 = d / "fig3.png"
+    plot_paper_figure([results[("vss", "soft")], results[("vss", "hard")]],
+                      "Fig. 3 — switching VSS without observer: no overshoot, but the input chatters", fig3)
+    fig4 = d / "fig4.png"
+    plot_paper_figure([results[("vss-ao", "soft")], results[("vss-ao", "hard")]],
+                      "Fig. 4 — VSS with the adaptive observer (physical estimator): no overshoot, no chattering",
+                      fig4)
+    csv_path = d / "metrics.csv"
+    with csv_path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["controller", "estimator", "workpiece", "k_w", "b_w", "termination", *METRIC_NAMES])
+        for (ctrl, label), r in results.items():
+            wp = r.scenario.workpiece
+            w.writerow([ctrl, r.scenario.estimator, label, wp.k_w, wp.b_w, r.termination,
+                        *(repr(r.metrics[m]) for m in METRIC_NAMES)])
+    return [fig3, fig4, csv_path], format_table(results)
