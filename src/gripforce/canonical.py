@@ -49,26 +49,42 @@ def check_lambdas(lambdas: Sequence[float]) -> np.ndarray:
     return lam
 
 
-@numba.njit(cache=True)
-def _polyval(c: np.ndarray, x: float) -> float:
+@numba.njit(cache=True, inline="always")
+def _polyval_at(c: np.ndarray, off: int, deg: int, x: float) -> float:
     acc = 0.0
-    for ci in c:
-        acc = acc * x + ci
+    for i in range(deg + 1):
+        acc = acc * x + c[off + i]
     return acc
+
+
+@numba.njit(cache=True, inline="always")
+def canonical_closed_form_at(nb: np.ndarray, o_num: int, db: np.ndarray, o_den: int, lb: np.ndarray, o_lam: int,
+                             out: np.ndarray, o_a: int, o_b: int) -> None:
+    """Closed form of spec §4.1 on buffers at offsets: ``num`` (4), monic ``den`` (5), ``lambda_2..4`` (3).
+
+    Writes ``a`` and ``b`` (4 each) into ``out`` at ``o_a`` and ``o_b``. Offsets instead of array views keep
+    the compiled step code free of per-call array objects.
+    """
+    out[o_a] = lb[o_lam] + lb[o_lam + 1] + lb[o_lam + 2] - db[o_den + 1]
+    out[o_b] = nb[o_num]
+    for i in range(3):
+        li = lb[o_lam + i]
+        prod = 1.0
+        for j in range(3):
+            if j != i:
+                prod *= lb[o_lam + j] - li
+        ip = 1.0 / prod
+        out[o_a + 1 + i] = -_polyval_at(db, o_den, 4, -li) * ip
+        out[o_b + 1 + i] = _polyval_at(nb, o_num, 3, -li) * ip
 
 
 @numba.njit(cache=True)
 def canonical_closed_form(num: np.ndarray, den: np.ndarray, lam: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
     """Closed form of spec §4.1, written into ``a`` and ``b`` (each length 4). ``den`` is monic, degree 4."""
-    a[0] = lam[0] + lam[1] + lam[2] - den[1]
-    b[0] = num[0]
-    for i in range(3):
-        prod = 1.0
-        for j in range(3):
-            if j != i:
-                prod *= lam[j] - lam[i]
-        a[i + 1] = -_polyval(den, -lam[i]) / prod
-        b[i + 1] = _polyval(num, -lam[i]) / prod
+    tmp = np.empty(8)
+    canonical_closed_form_at(num, 0, den, 0, lam, 0, tmp, 0, 4)
+    a[:] = tmp[:4]
+    b[:] = tmp[4:]
 
 
 def _basis(lam: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:

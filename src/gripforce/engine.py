@@ -14,7 +14,18 @@ import numba
 import numpy as np
 
 from gripforce.controllers._kernel import CS_S, CS_UEQ, ctrl_step
-from gripforce.estimators._kernel import S_E1, S_STATUS, S_THETA, S_WP, est_set_input, est_update
+from gripforce.estimators._kernel import (
+    NONE,
+    PAPER,
+    PHYSICAL,
+    RLS,
+    S_E1,
+    S_STATUS,
+    S_THETA,
+    S_WP,
+    est_set_input,
+    est_update,
+)
 from gripforce.metrics import N_METRICS, force_metrics_into
 from gripforce.noise import case_seed, next_normal
 
@@ -27,19 +38,48 @@ ESTIMATOR_DIVERGED = 4
 TERMINATIONS = ("completed", "diverged", "force_limit", "saturated", "estimator_diverged")
 
 # Trace signals, in column order.
-TRACE_SIGNALS = ("y_true_N", "y_meas_N", "u_V", "y_ref_N", "s_N", "u_eq_V", "e1_N", "m_w_hat_kg",
-                 "b_w_hat_N_s_per_m", "k_w_hat_N_per_m", "a1_hat", "a2_hat", "a3_hat", "a4_hat", "b1_hat",
-                 "b2_hat", "b3_hat", "b4_hat")
+TRACE_SIGNALS = (
+    "y_true_N",
+    "y_meas_N",
+    "u_V",
+    "y_ref_N",
+    "s_N",
+    "u_eq_V",
+    "e1_N",
+    "m_w_hat_kg",
+    "b_w_hat_N_s_per_m",
+    "k_w_hat_N_per_m",
+    "a1_hat",
+    "a2_hat",
+    "a3_hat",
+    "a4_hat",
+    "b1_hat",
+    "b2_hat",
+    "b3_hat",
+    "b4_hat",
+)
 N_SIG = len(TRACE_SIGNALS)
 N_EST_OUT = 11  # m_w, b_w, k_w, then theta (8)
 
 METRIC_OPTIONS = (0.3, 50.0, 0.02)  # steady fraction, HF cutoff [Hz], settling band (spec §7)
 
 
-@numba.njit(cache=True)
-def controller_sample(est_kind: int, ep: np.ndarray, es: np.ndarray, ctrl_kind: int, cp: np.ndarray,
-                      cs: np.ndarray, y_meas: float, closed: bool, u_open: float, yd: float, yd_dot: float,
-                      adapt: bool, u_max: float) -> tuple[float, float]:
+@numba.njit(cache=True, inline="always")
+def controller_sample(
+    est_kind: int,
+    ep: np.ndarray,
+    es: np.ndarray,
+    ctrl_kind: int,
+    cp: np.ndarray,
+    cs: np.ndarray,
+    y_meas: float,
+    closed: bool,
+    u_open: float,
+    yd: float,
+    yd_dot: float,
+    adapt: bool,
+    u_max: float,
+) -> tuple[float, float]:
     """One sample of the discrete-time controller side; returns ``(u_unsaturated, u_applied)`` [V].
 
     This is the code both the simulator and the real-time runner execute.
@@ -57,17 +97,51 @@ def controller_sample(est_kind: int, ep: np.ndarray, es: np.ndarray, ctrl_kind: 
     return u_raw, u
 
 
-@numba.njit(cache=True)
-def run_case(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, est_kind: int, ep: np.ndarray, es: np.ndarray,
-             ctrl_kind: int, cp: np.ndarray, cs: np.ndarray, mode: np.ndarray, u_ol: np.ndarray,
-             shape: np.ndarray, shape_dot: np.ndarray, adapt: np.ndarray, force_N: float, noise_std: float,
-             quant: float, delay: int, seed: np.uint64, u_max: float, Ts: float,
-             force_limit: float, sat_steps: int, k_m0: int, record: bool, trace: np.ndarray,
-             metrics_out: np.ndarray, est_out: np.ndarray) -> tuple[int, int]:
-    """Simulate one case; returns ``(termination, steps_done)``. ``trace`` is ``(N, N_SIG)`` if ``record``."""
+@numba.njit(cache=True, inline="always")
+def _run_case_body(
+    Ad: np.ndarray,
+    Bd: np.ndarray,
+    C: np.ndarray,
+    est_kind: int,
+    ep: np.ndarray,
+    es: np.ndarray,
+    ctrl_kind: int,
+    cp: np.ndarray,
+    cs: np.ndarray,
+    mode: np.ndarray,
+    u_ol: np.ndarray,
+    shape: np.ndarray,
+    shape_dot: np.ndarray,
+    adapt: np.ndarray,
+    force_N: float,
+    noise_std: float,
+    quant: float,
+    delay: int,
+    seed: np.uint64,
+    u_max: float,
+    Ts: float,
+    force_limit: float,
+    sat_steps: int,
+    k_m0: int,
+    record: bool,
+    trace: np.ndarray,
+    metrics_out: np.ndarray,
+    est_out: np.ndarray,
+) -> tuple[int, int]:
+    """The time loop of one case (inlined into one specialised function per estimator kind)."""
     n = mode.shape[0]
-    x = np.zeros(4)
-    xn = np.zeros(4)
+    # The plant lives in scalar locals: with array state, LLVM must assume the trace and window stores alias
+    # it and reloads every element each step (4x slower).
+    a00, a01, a02, a03 = Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[0, 3]
+    a10, a11, a12, a13 = Ad[1, 0], Ad[1, 1], Ad[1, 2], Ad[1, 3]
+    a20, a21, a22, a23 = Ad[2, 0], Ad[2, 1], Ad[2, 2], Ad[2, 3]
+    a30, a31, a32, a33 = Ad[3, 0], Ad[3, 1], Ad[3, 2], Ad[3, 3]
+    b0, b1, b2, b3 = Bd[0], Bd[1], Bd[2], Bd[3]
+    c0, c1, c2, c3 = C[0], C[1], C[2], C[3]
+    x0 = 0.0
+    x1 = 0.0
+    x2 = 0.0
+    x3 = 0.0
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = seed
@@ -81,7 +155,7 @@ def run_case(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, est_kind: int, ep: n
     term = COMPLETED
     k = 0
     while k < n:
-        y_true = C[0] * x[0] + C[1] * x[1] + C[2] * x[2] + C[3] * x[3]
+        y_true = c0 * x0 + c1 * x1 + c2 * x2 + c3 * x3
         if not math.isfinite(y_true):
             term = DIVERGED
             break
@@ -104,8 +178,9 @@ def run_case(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, est_kind: int, ep: n
             y_start = y_m
         yd = y_start + (force_N - y_start) * shape[k]
         yd_dot = (force_N - y_start) * shape_dot[k]
-        u_raw, u = controller_sample(est_kind, ep, es, ctrl_kind, cp, cs, y_m, closed, u_ol[k], yd, yd_dot,
-                                     adapt[k] != 0, u_max)
+        u_raw, u = controller_sample(
+            est_kind, ep, es, ctrl_kind, cp, cs, y_m, closed, u_ol[k], yd, yd_dot, adapt[k] != 0, u_max
+        )
         if record:
             trace[k, 0] = y_true
             trace[k, 1] = y_m
@@ -136,21 +211,29 @@ def run_case(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, est_kind: int, ep: n
         if k >= k_m0:
             y_win[k - k_m0] = y_true
             u_win[k - k_m0] = u
-        for i in range(4):
-            acc = Bd[i] * u
-            for j in range(4):
-                acc += Ad[i, j] * x[j]
-            xn[i] = acc
-        for i in range(4):
-            x[i] = xn[i]
+        x0, x1, x2, x3 = (
+            b0 * u + a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3,
+            b1 * u + a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3,
+            b2 * u + a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3,
+            b3 * u + a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3,
+        )
         k += 1
     if record:
         for kk in range(k, n):
             for j in range(trace.shape[1]):
                 trace[kk, j] = math.nan
     if term == COMPLETED and n_m > 0:
-        force_metrics_into(y_win[:n_m], u_win[:n_m], force_N, y_win[0], Ts, METRIC_OPTIONS[0],
-                           METRIC_OPTIONS[1], METRIC_OPTIONS[2], metrics_out)
+        force_metrics_into(
+            y_win[:n_m],
+            u_win[:n_m],
+            force_N,
+            y_win[0],
+            Ts,
+            METRIC_OPTIONS[0],
+            METRIC_OPTIONS[1],
+            METRIC_OPTIONS[2],
+            metrics_out,
+        )
     else:
         for j in range(metrics_out.shape[0]):
             metrics_out[j] = math.nan
@@ -162,13 +245,269 @@ def run_case(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, est_kind: int, ep: n
     return term, k
 
 
+def _specialise(kind: int):
+    """The time loop with the estimator kind frozen in as a compile-time constant."""
+
+    @numba.njit(cache=True)
+    def loop(
+        Ad,
+        Bd,
+        C,
+        ep,
+        es,
+        ctrl_kind,
+        cp,
+        cs,
+        mode,
+        u_ol,
+        shape,
+        shape_dot,
+        adapt,
+        force_N,
+        noise_std,
+        quant,
+        delay,
+        seed,
+        u_max,
+        Ts,
+        force_limit,
+        sat_steps,
+        k_m0,
+        record,
+        trace,
+        metrics_out,
+        est_out,
+    ):
+        return _run_case_body(
+            Ad,
+            Bd,
+            C,
+            kind,
+            ep,
+            es,
+            ctrl_kind,
+            cp,
+            cs,
+            mode,
+            u_ol,
+            shape,
+            shape_dot,
+            adapt,
+            force_N,
+            noise_std,
+            quant,
+            delay,
+            seed,
+            u_max,
+            Ts,
+            force_limit,
+            sat_steps,
+            k_m0,
+            record,
+            trace,
+            metrics_out,
+            est_out,
+        )
+
+    return loop
+
+
+_run_case_none = _specialise(NONE)
+_run_case_paper = _specialise(PAPER)
+_run_case_rls = _specialise(RLS)
+_run_case_physical = _specialise(PHYSICAL)
+
+
+@numba.njit(cache=True)
+def run_case(
+    Ad: np.ndarray,
+    Bd: np.ndarray,
+    C: np.ndarray,
+    est_kind: int,
+    ep: np.ndarray,
+    es: np.ndarray,
+    ctrl_kind: int,
+    cp: np.ndarray,
+    cs: np.ndarray,
+    mode: np.ndarray,
+    u_ol: np.ndarray,
+    shape: np.ndarray,
+    shape_dot: np.ndarray,
+    adapt: np.ndarray,
+    force_N: float,
+    noise_std: float,
+    quant: float,
+    delay: int,
+    seed: np.uint64,
+    u_max: float,
+    Ts: float,
+    force_limit: float,
+    sat_steps: int,
+    k_m0: int,
+    record: bool,
+    trace: np.ndarray,
+    metrics_out: np.ndarray,
+    est_out: np.ndarray,
+) -> tuple[int, int]:
+    """Simulate one case; returns ``(termination, steps_done)``. ``trace`` is ``(N, N_SIG)`` if ``record``.
+
+    The estimator kind selects a loop specialised for it: a runtime dispatch inside the time loop costs
+    about 5x per step, because the unused estimators' code then bloats the loop.
+    """
+    if est_kind == PHYSICAL:
+        return _run_case_physical(
+            Ad,
+            Bd,
+            C,
+            ep,
+            es,
+            ctrl_kind,
+            cp,
+            cs,
+            mode,
+            u_ol,
+            shape,
+            shape_dot,
+            adapt,
+            force_N,
+            noise_std,
+            quant,
+            delay,
+            seed,
+            u_max,
+            Ts,
+            force_limit,
+            sat_steps,
+            k_m0,
+            record,
+            trace,
+            metrics_out,
+            est_out,
+        )
+    if est_kind == RLS:
+        return _run_case_rls(
+            Ad,
+            Bd,
+            C,
+            ep,
+            es,
+            ctrl_kind,
+            cp,
+            cs,
+            mode,
+            u_ol,
+            shape,
+            shape_dot,
+            adapt,
+            force_N,
+            noise_std,
+            quant,
+            delay,
+            seed,
+            u_max,
+            Ts,
+            force_limit,
+            sat_steps,
+            k_m0,
+            record,
+            trace,
+            metrics_out,
+            est_out,
+        )
+    if est_kind == PAPER:
+        return _run_case_paper(
+            Ad,
+            Bd,
+            C,
+            ep,
+            es,
+            ctrl_kind,
+            cp,
+            cs,
+            mode,
+            u_ol,
+            shape,
+            shape_dot,
+            adapt,
+            force_N,
+            noise_std,
+            quant,
+            delay,
+            seed,
+            u_max,
+            Ts,
+            force_limit,
+            sat_steps,
+            k_m0,
+            record,
+            trace,
+            metrics_out,
+            est_out,
+        )
+    return _run_case_none(
+        Ad,
+        Bd,
+        C,
+        ep,
+        es,
+        ctrl_kind,
+        cp,
+        cs,
+        mode,
+        u_ol,
+        shape,
+        shape_dot,
+        adapt,
+        force_N,
+        noise_std,
+        quant,
+        delay,
+        seed,
+        u_max,
+        Ts,
+        force_limit,
+        sat_steps,
+        k_m0,
+        record,
+        trace,
+        metrics_out,
+        est_out,
+    )
+
+
 @numba.njit(cache=True, parallel=True)
-def run_batch(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, est_kind: int, ep: np.ndarray, es0: np.ndarray,
-              ctrl_kind: int, cp: np.ndarray, cs0: np.ndarray, mode: np.ndarray, u_ol: np.ndarray,
-              shape: np.ndarray, shape_dot: np.ndarray, adapt: np.ndarray, force_N: np.ndarray,
-              noise_std: np.ndarray, quant: np.ndarray, delay: np.ndarray, seed: int, case_index: np.ndarray,
-              u_max: np.ndarray, Ts: float, force_limit: float, sat_steps: int, k_m0: int, trace: np.ndarray,
-              metrics: np.ndarray, est_out: np.ndarray, termination: np.ndarray, steps: np.ndarray) -> None:
+def run_batch(
+    Ad: np.ndarray,
+    Bd: np.ndarray,
+    C: np.ndarray,
+    est_kind: int,
+    ep: np.ndarray,
+    es0: np.ndarray,
+    ctrl_kind: int,
+    cp: np.ndarray,
+    cs0: np.ndarray,
+    mode: np.ndarray,
+    u_ol: np.ndarray,
+    shape: np.ndarray,
+    shape_dot: np.ndarray,
+    adapt: np.ndarray,
+    force_N: np.ndarray,
+    noise_std: np.ndarray,
+    quant: np.ndarray,
+    delay: np.ndarray,
+    seed: int,
+    case_index: np.ndarray,
+    u_max: np.ndarray,
+    Ts: float,
+    force_limit: float,
+    sat_steps: int,
+    k_m0: int,
+    trace: np.ndarray,
+    metrics: np.ndarray,
+    est_out: np.ndarray,
+    termination: np.ndarray,
+    steps: np.ndarray,
+) -> None:
     """Simulate ``nc`` cases. Per-case arrays have a leading case axis; ``trace`` holds the first cases."""
     nc = Ad.shape[0]
     n_tr = trace.shape[0]
@@ -177,9 +516,35 @@ def run_batch(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, est_kind: int, ep: 
         es = es0[i].copy()
         cs = cs0[i].copy()
         tr = trace[i] if i < n_tr else dummy
-        t, kk = run_case(Ad[i], Bd[i], C[i], est_kind, ep[i], es, ctrl_kind, cp[i], cs, mode, u_ol, shape,
-                         shape_dot, adapt, force_N[i], noise_std[i], quant[i], delay[i],
-                         case_seed(seed, case_index[i]), u_max[i], Ts, force_limit, sat_steps, k_m0,
-                         i < n_tr, tr, metrics[i], est_out[i])
+        t, kk = run_case(
+            Ad[i],
+            Bd[i],
+            C[i],
+            est_kind,
+            ep[i],
+            es,
+            ctrl_kind,
+            cp[i],
+            cs,
+            mode,
+            u_ol,
+            shape,
+            shape_dot,
+            adapt,
+            force_N[i],
+            noise_std[i],
+            quant[i],
+            delay[i],
+            case_seed(seed, case_index[i]),
+            u_max[i],
+            Ts,
+            force_limit,
+            sat_steps,
+            k_m0,
+            i < n_tr,
+            tr,
+            metrics[i],
+            est_out[i],
+        )
         termination[i] = t
         steps[i] = kk

@@ -306,7 +306,7 @@ def protocol_arrays(protocol: Protocol, Ts: float, excitation: np.ndarray | None
                              protocol.excitation_amplitude_V)
     shape = np.zeros(n)
     shape_dot = np.zeros(n)
-    tf = t[n_id:] - t[n_id]
+    tf = t[n_id:] - n_id * Ts
     if protocol.reference == "step":
         shape[n_id:] = 1.0
     else:

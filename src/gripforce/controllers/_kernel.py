@@ -56,7 +56,7 @@ def _sgn(x: float) -> float:
     return 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def ctrl_step(kind: int, cp: np.ndarray, cs: np.ndarray, es: np.ndarray, y: float, yd: float,
               yd_dot: float) -> float:
     """One controller step; returns the unsaturated voltage [V]. ``es`` is the estimator state."""

@@ -219,6 +219,7 @@ def build_estimator(
     ep[K.P_B1FLOOR] = cfg.b1_floor
     ep[K.P_HFGAIN] = g.hf_gain
     ep[K.P_TS] = Ts
+    ep[K.P_INVD:K.P_INVD + 3] = 1.0 / (lam[0] - lam[1:])
 
     # Signal scales under the reference excitation, from the nominal plant's frequency response.
     from gripforce.plant import Plant
@@ -247,7 +248,7 @@ def build_estimator(
         ep[K.P_RLS_PMAX] = cfg.p_max
         ep[K.P_RLS_PMIN] = cfg.p_min
         ep[K.P_RLS_P0] = cfg.p0
-        ep[K.P_RLS_ZSCALE] = y_scale
+        ep[K.P_RLS_INVZ] = 1.0 / y_scale
         es[K.S_RLS_VARTHETA:K.S_RLS_VARTHETA + 8] = 1.0
         p_init = cfg.p0 * np.eye(8)
         if not cfg.estimate_b1:
@@ -279,7 +280,7 @@ def build_estimator(
         rmap = _chain_regression_map(g, lf)
         ep[K.P_PHY_R:K.P_PHY_R + 40] = rmap.ravel()
         zf = -np.polymul([g.M, g.B, 0.0], [g.b_s, g.k_s])
-        ep[K.P_PHY_ZSCALE] = excitation_scale(
+        ep[K.P_PHY_INVZ] = 1.0 / excitation_scale(
             lambda s: np.polyval(zf, s) / (s + lf) ** 5 * G(s), _REF_FREQS_HZ, _REF_AMP_V)
         es[K.S_PHY_VARTHETA:K.S_PHY_VARTHETA + 3] = 1.0
         es[K.S_PHY_P:K.S_PHY_P + 9] = (cfg.p0 * np.eye(3)).ravel()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from gripforce.canonical import canonical_closed_form
+from gripforce.canonical import canonical_closed_form_at
 
 # --- estimator kinds -------------------------------------------------------------------------------------
 NONE = -1  # no estimator: the state keeps its initial values
@@ -48,9 +48,14 @@ def _offsets(*fields: tuple[str, int], start: int = 0) -> tuple[int, ...]:
  S_EPS,  # 3: eps2..4, the decaying observer-identity residual
  S_QPREV,  # static prediction thetahat' zeta + lambda1 v1 after the previous sample
  S_E1,  # observer output error xhat1 - y
+ S_SCR,  # 24: scratch (regressors, RLS gain, polynomials); keeps the step free of heap allocation
  S_NCOMMON) = _offsets(("theta", 8), ("xhat", 4), ("wp", 3), ("nsamp", 1), ("dprev", 1), ("yprev", 1), ("yprev2", 1),
                        ("uprev", 1), ("uprev2", 1), ("status", 1), ("v", 4), ("w", 4), ("eps", 3),
-                       ("qprev", 1), ("e1", 1))
+                       ("qprev", 1), ("e1", 1), ("scr", 24))
+SCR_ZETA = S_SCR  # 8: filtered regressor
+SCR_PHI = S_SCR + 8  # 8: scaled regressor
+SCR_PPHI = S_SCR + 16  # 8: P phi in RLS
+SCR_POLY = S_SCR + 8  # 9: num (4) and den (5) of the canonical map (not live together with SCR_PHI)
 S_RLS_VARTHETA, S_RLS_P, S_RLS_N = _offsets(("vartheta", 8), ("P", 64), start=S_NCOMMON)
 S_PHY_CHAIN, S_PHY_VARTHETA, S_PHY_P, S_PHY_REG, S_PHY_N = _offsets(
     ("chain", 10), ("vartheta", 3), ("P", 9), ("reg", 4), start=S_NCOMMON)
@@ -65,31 +70,34 @@ S_PHY_CHAIN, S_PHY_VARTHETA, S_PHY_P, S_PHY_REG, S_PHY_N = _offsets(
  P_B1FLOOR,  # projection floor on bhat1
  P_HFGAIN,  # known first Markov parameter C_p B_p [N/(V*s)]: the slope jump per volt of input step
  P_TS,
+ P_INVD,  # 3: 1/(lambda1 - lambda_i), i = 2..4
  P_NCOMMON) = _offsets(("lam", 4), ("phi", 4), ("g0", 4), ("g1", 4), ("gc", 4), ("h", 4), ("thnom", 8),
-                       ("b1floor", 1), ("hfgain", 1), ("ts", 1))
+                       ("b1floor", 1), ("hfgain", 1), ("ts", 1), ("invd", 3))
 P_GAMMA, P_DEADZONE, P_SIGMA, P_PAPER_N = _offsets(("gamma", 8), ("deadzone", 1), ("sigma", 1), start=P_NCOMMON)
-P_RLS_FORGET, P_RLS_PMAX, P_RLS_PMIN, P_RLS_P0, P_RLS_ZSCALE, P_RLS_N = _offsets(
-    ("forget", 1), ("pmax", 1), ("pmin", 1), ("p0", 1), ("zscale", 1), start=P_NCOMMON)
+P_RLS_FORGET, P_RLS_PMAX, P_RLS_PMIN, P_RLS_P0, P_RLS_INVZ, P_RLS_N = _offsets(
+    ("forget", 1), ("pmax", 1), ("pmin", 1), ("p0", 1), ("invz", 1), start=P_NCOMMON)
 (P_PHY_GRIP,  # 5: M, B, K_u, k_s, b_s
  P_PHY_LO, P_PHY_HI,  # 3 + 3: projection box for m_w, b_w, k_w
  P_PHY_NOM,  # 3: nominal workpiece (initial estimate and scaling)
- P_PHY_FORGET, P_PHY_P0, P_PHY_ZSCALE,
+ P_PHY_FORGET, P_PHY_P0,
+ P_PHY_INVZ,  # 1 / signal scale of the regression (makes P0 dimensionless)
  P_PHY_AF, P_PHY_G0, P_PHY_G1, P_PHY_GC,  # force chain: 5x5 transition, hold weights (5 each)
  P_PHY_AU, P_PHY_HU,  # input chain: 5x5 transition, ZOH weights
  P_PHY_R,  # 40: 4x10 map from chain states to (z, phi_m, phi_b, phi_k)
- P_PHY_N) = _offsets(("grip", 5), ("lo", 3), ("hi", 3), ("nom", 3), ("forget", 1), ("p0", 1), ("zscale", 1),
+ P_PHY_N) = _offsets(("grip", 5), ("lo", 3), ("hi", 3), ("nom", 3), ("forget", 1), ("p0", 1), ("invz", 1),
                      ("af", 25), ("g0", 5), ("g1", 5), ("gc", 5), ("au", 25), ("hu", 5), ("r", 40),
                      start=P_NCOMMON)
 
 
-@numba.njit(cache=True)
-def canonical_from_physical(grip: np.ndarray, m_w: float, b_w: float, k_w: float, lam: np.ndarray,
-                            theta: np.ndarray) -> None:
-    """Canonical ``theta = (a, b)`` of the plant with gripper ``grip = (M, B, K_u, k_s, b_s)`` (spec §2, §4.1).
+@numba.njit(cache=True, inline="always")
+def canonical_from_physical(ep: np.ndarray, o_grip: int, o_lam: int, m_w: float, b_w: float, k_w: float,
+                            es: np.ndarray, o_theta: int, o_poly: int) -> None:
+    """Canonical ``theta = (a, b)`` of the plant with gripper ``ep[o_grip:] = (M, B, K_u, k_s, b_s)``.
 
-    ``lam`` holds ``(lambda_2, lambda_3, lambda_4)``; ``theta`` (length 8) receives the result.
+    Spec §2, §4.1. ``ep[o_lam:]`` holds ``(lambda_2, lambda_3, lambda_4)``; ``theta`` (8) is written into
+    ``es[o_theta:]``; ``es[o_poly:]`` (9) is scratch for the monic numerator and denominator.
     """
-    M, B, K_u, k_s, b_s = grip[0], grip[1], grip[2], grip[3], grip[4]
+    M, B, K_u, k_s, b_s = ep[o_grip], ep[o_grip + 1], ep[o_grip + 2], ep[o_grip + 3], ep[o_grip + 4]
     # Z_w Z_s, degree 3
     zz3 = m_w * b_s
     zz2 = m_w * k_s + b_w * b_s
@@ -100,114 +108,119 @@ def canonical_from_physical(grip: np.ndarray, m_w: float, b_w: float, k_w: float
     s1 = b_w + b_s
     s0 = k_w + k_s
     # (M s^2 + B s)(Z_w + Z_s) + Z_w Z_s, then divided by its leading coefficient M m_w
-    d4 = M * s2
-    den = np.empty(5)
-    num = np.empty(4)
-    den[0] = 1.0
-    den[1] = (M * s1 + B * s2 + zz3) / d4
-    den[2] = (M * s0 + B * s1 + zz2) / d4
-    den[3] = (B * s0 + zz1) / d4
-    den[4] = zz0 / d4
-    num[0] = K_u * zz3 / d4
-    num[1] = K_u * zz2 / d4
-    num[2] = K_u * zz1 / d4
-    num[3] = K_u * zz0 / d4
-    canonical_closed_form(num, den, lam, theta[0:4], theta[4:8])
+    inv = 1.0 / (M * s2)
+    ku = K_u * inv
+    o_num = o_poly
+    o_den = o_poly + 4
+    es[o_den] = 1.0
+    es[o_den + 1] = (M * s1 + B * s2 + zz3) * inv
+    es[o_den + 2] = (M * s0 + B * s1 + zz2) * inv
+    es[o_den + 3] = (B * s0 + zz1) * inv
+    es[o_den + 4] = zz0 * inv
+    es[o_num] = ku * zz3
+    es[o_num + 1] = ku * zz2
+    es[o_num + 2] = ku * zz1
+    es[o_num + 3] = ku * zz0
+    canonical_closed_form_at(es, o_num, es, o_den, ep, o_lam, es, o_theta, o_theta + 4)
 
 
-@numba.njit(cache=True)
-def rls_update(theta: np.ndarray, P: np.ndarray, phi: np.ndarray, z: float, forget: float, p_max: float,
-               p_min: float) -> float:
-    """One recursive-least-squares step on ``z = theta' phi``; returns the a-priori error.
+@numba.njit(cache=True, inline="always")
+def rls_update(es: np.ndarray, o_theta: int, o_P: int, o_phi: int, o_pphi: int, n: int, z: float, forget: float,
+               p_max: float, p_min: float) -> float:
+    """One recursive-least-squares step on ``z = theta' phi`` in ``es``; returns the a-priori error.
 
-    ``P`` is ``n x n`` (flattened row-major). Forgetting factor ``forget`` in (0, 1]; ``trace(P)`` is bounded
-    by ``p_max`` and ``diag(P)`` floored at ``p_min`` (covariance bounds keep forgetting from blowing up).
+    ``theta`` (n), ``P`` (n x n, row-major) and ``phi`` (n) live at their offsets in ``es``; ``es[o_pphi:]``
+    (n) is scratch. Forgetting factor ``forget`` in (0, 1]; ``trace(P)`` is bounded by ``p_max`` and
+    ``diag(P)`` floored at ``p_min`` (covariance bounds keep forgetting from blowing up).
     """
-    n = theta.shape[0]
-    Pphi = np.empty(n)
     denom = forget
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += P[i * n + j] * phi[j]
-        Pphi[i] = acc
-        denom += phi[i] * acc
+            acc += es[o_P + i * n + j] * es[o_phi + j]
+        es[o_pphi + i] = acc
+        denom += es[o_phi + i] * acc
     err = z
     for i in range(n):
-        err -= theta[i] * phi[i]
+        err -= es[o_theta + i] * es[o_phi + i]
+    inv_d = 1.0 / denom
     for i in range(n):
-        theta[i] += Pphi[i] * err / denom
+        es[o_theta + i] += es[o_pphi + i] * (err * inv_d)
     tr = 0.0
     for i in range(n):
+        gi = es[o_pphi + i] * inv_d
         for j in range(n):
-            P[i * n + j] = (P[i * n + j] - Pphi[i] * Pphi[j] / denom) / forget
-        tr += P[i * n + i]
+            es[o_P + i * n + j] -= gi * es[o_pphi + j]
+        tr += es[o_P + i * n + i]
+    if forget != 1.0:
+        inv_f = 1.0 / forget
+        for i in range(n * n):
+            es[o_P + i] *= inv_f
+        tr *= inv_f
     if tr > p_max:
         scale = p_max / tr
         for i in range(n * n):
-            P[i] *= scale
+            es[o_P + i] *= scale
     if p_min > 0.0:
         for i in range(n):
-            if P[i * n + i] < p_min:
-                P[i * n + i] = p_min
+            if es[o_P + i * n + i] < p_min:
+                es[o_P + i * n + i] = p_min
     return err
 
 
-@numba.njit(cache=True)
-def _zeta(ep: np.ndarray, es: np.ndarray, zeta: np.ndarray) -> None:
+@numba.njit(cache=True, inline="always")
+def _zeta(ep: np.ndarray, es: np.ndarray) -> None:
     """Filtered regressor ``omega/(s + lambda1)`` from the filter bank (partial fractions, exact)."""
-    l1 = ep[P_LAM]
-    zeta[0] = es[S_V]
-    zeta[4] = es[S_W]
+    es[SCR_ZETA] = es[S_V]
+    es[SCR_ZETA + 4] = es[S_W]
     for i in range(1, 4):
-        d = l1 - ep[P_LAM + i]
-        zeta[i] = (es[S_V + i] - es[S_V]) / d
-        zeta[4 + i] = (es[S_W + i] - es[S_W]) / d
+        inv_d = ep[P_INVD + i - 1]
+        es[SCR_ZETA + i] = (es[S_V + i] - es[S_V]) * inv_d
+        es[SCR_ZETA + 4 + i] = (es[S_W + i] - es[S_W]) * inv_d
 
 
-@numba.njit(cache=True)
-def _prediction(ep: np.ndarray, es: np.ndarray, zeta: np.ndarray) -> float:
+@numba.njit(cache=True, inline="always")
+def _prediction(ep: np.ndarray, es: np.ndarray) -> float:
     """Static observer output ``thetahat' zeta + lambda1 v1`` (what xhat1 tends to for frozen thetahat)."""
     acc = ep[P_LAM] * es[S_V]
     for i in range(8):
-        acc += es[S_THETA + i] * zeta[i]
+        acc += es[S_THETA + i] * es[SCR_ZETA + i]
     return acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _physical_regression(ep: np.ndarray, es: np.ndarray, y: float, curv: float) -> None:
     """Advance the 5th-order chains and form ``(z, phi_m, phi_b, phi_k)`` (spec §4.3)."""
-    c = es[S_PHY_CHAIN:S_PHY_CHAIN + 10]
+    c = S_PHY_CHAIN
     if es[S_NSAMP] > 0.0:
         yp = es[S_YPREV]
         up = es[S_UPREV]
-        new = np.empty(10)
-        for i in range(5):
+        # The transitions are lower-triangular (Jordan chains): updating from the last state down reads
+        # only states not yet overwritten, so no copy is needed.
+        for i in range(4, -1, -1):
             accf = ep[P_PHY_G0 + i] * yp + ep[P_PHY_G1 + i] * y + ep[P_PHY_GC + i] * curv
             accu = ep[P_PHY_HU + i] * up
-            for j in range(i + 1):  # lower-triangular (Jordan chain)
-                accf += ep[P_PHY_AF + 5 * i + j] * c[j]
-                accu += ep[P_PHY_AU + 5 * i + j] * c[5 + j]
-            new[i] = accf
-            new[5 + i] = accu
-        for i in range(10):
-            c[i] = new[i]
+            for j in range(i + 1):
+                accf += ep[P_PHY_AF + 5 * i + j] * es[c + j]
+                accu += ep[P_PHY_AU + 5 * i + j] * es[c + 5 + j]
+            es[c + i] = accf
+            es[c + 5 + i] = accu
     for r in range(4):
         acc = 0.0
         for j in range(10):
-            acc += ep[P_PHY_R + 10 * r + j] * c[j]
+            acc += ep[P_PHY_R + 10 * r + j] * es[c + j]
         es[S_PHY_REG + r] = acc
 
 
-@numba.njit(cache=True)
-def _finite8(x: np.ndarray, off: int) -> bool:
+@numba.njit(cache=True, inline="always")
+def _finite8(x: np.ndarray, off: int) -> bool:  # noqa: D401
     for i in range(8):
         if not np.isfinite(x[off + i]):
             return False
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool) -> None:
     """Take the force sample ``y`` [N] at this instant; the input held since the last sample is ``es[S_UPREV]``.
 
@@ -217,7 +230,6 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
         return
     nsamp = es[S_NSAMP]
     first = nsamp == 0.0
-    zeta = np.empty(8)
     # Curvature of y on the last interval [k-1, k]. The second difference centred on k-1, less the known slope
     # jump C_p B_p (u[k-1] - u[k-2]) at that kink, estimates it there; extrapolating the last two such
     # estimates to the middle of the interval makes the corrected hold exact to fourth order in Ts (the
@@ -241,9 +253,9 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
             es[S_EPS + i] *= ep[P_PHI + 1 + i]
     if kind == PHYSICAL:
         _physical_regression(ep, es, y, curv)
-    _zeta(ep, es, zeta)
+    _zeta(ep, es)
     # Observer (13): xhat1 integrated exactly while thetahat is held between samples.
-    q_new = _prediction(ep, es, zeta)
+    q_new = _prediction(ep, es)
     if first:
         es[S_XHAT] = q_new + es[S_XHAT] - es[S_QPREV]
     else:
@@ -269,35 +281,33 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
             if es[S_THETA + 4] < ep[P_B1FLOOR]:
                 es[S_THETA + 4] = ep[P_B1FLOOR]
         elif kind == RLS:
-            zscale = ep[P_RLS_ZSCALE]
-            phi = np.empty(8)
+            invz = ep[P_RLS_INVZ]
             for i in range(8):
-                phi[i] = zeta[i] * ep[P_THNOM + i] / zscale
-            z = (y - ep[P_LAM] * es[S_V]) / zscale
-            rls_update(es[S_RLS_VARTHETA:S_RLS_VARTHETA + 8], es[S_RLS_P:S_RLS_P + 64], phi, z,
-                       ep[P_RLS_FORGET], ep[P_RLS_PMAX], ep[P_RLS_PMIN])
+                es[SCR_PHI + i] = es[SCR_ZETA + i] * ep[P_THNOM + i] * invz
+            z = (y - ep[P_LAM] * es[S_V]) * invz
+            rls_update(es, S_RLS_VARTHETA, S_RLS_P, SCR_PHI, SCR_PPHI, 8, z, ep[P_RLS_FORGET], ep[P_RLS_PMAX],
+                       ep[P_RLS_PMIN])
             for i in range(8):
                 es[S_THETA + i] = es[S_RLS_VARTHETA + i] * ep[P_THNOM + i]
             if es[S_THETA + 4] < ep[P_B1FLOOR]:
                 es[S_THETA + 4] = ep[P_B1FLOOR]
         else:
-            zscale = ep[P_PHY_ZSCALE]
-            phi = np.empty(3)
+            invz = ep[P_PHY_INVZ]
             for i in range(3):
-                phi[i] = es[S_PHY_REG + 1 + i] * ep[P_PHY_NOM + i] / zscale
-            rls_update(es[S_PHY_VARTHETA:S_PHY_VARTHETA + 3], es[S_PHY_P:S_PHY_P + 9], phi,
-                       es[S_PHY_REG] / zscale, ep[P_PHY_FORGET], 1e300, 0.0)
+                es[SCR_PHI + i] = es[S_PHY_REG + 1 + i] * ep[P_PHY_NOM + i] * invz
+            rls_update(es, S_PHY_VARTHETA, S_PHY_P, SCR_PHI, SCR_PPHI, 3, es[S_PHY_REG] * invz, ep[P_PHY_FORGET],
+                       1e300, 0.0)
             for i in range(3):
                 v = es[S_PHY_VARTHETA + i] * ep[P_PHY_NOM + i]
                 # Projection onto the known box: clip the value used, never the RLS state.
                 v = min(max(v, ep[P_PHY_LO + i]), ep[P_PHY_HI + i])
                 es[S_WP + i] = v
-            canonical_from_physical(ep[P_PHY_GRIP:P_PHY_GRIP + 5], es[S_WP], es[S_WP + 1], es[S_WP + 2],
-                                    ep[P_LAM + 1:P_LAM + 4], es[S_THETA:S_THETA + 8])
+            canonical_from_physical(ep, P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es, S_THETA,
+                                    SCR_POLY)
         if not _finite8(es, S_THETA):
             es[S_STATUS] = 1.0
         # thetahat jumps: xhat1 is continuous, so the observer's deviation from the new prediction jumps.
-    es[S_QPREV] = _prediction(ep, es, zeta) if es[S_STATUS] == 0.0 else q_new
+    es[S_QPREV] = _prediction(ep, es) if es[S_STATUS] == 0.0 else q_new
     for i in range(3):
         es[S_XHAT + 1 + i] = (es[S_THETA + 1 + i] * es[S_V + 1 + i] + es[S_THETA + 5 + i] * es[S_W + 1 + i]
                               + es[S_EPS + i])
@@ -306,7 +316,7 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
     es[S_NSAMP] = min(nsamp + 1.0, 3.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def est_set_input(es: np.ndarray, u: float) -> None:
     """Record the input ``u`` [V] applied (held) from this sample to the next."""
     es[S_UPREV2] = es[S_UPREV]
