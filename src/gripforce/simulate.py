@@ -20,6 +20,7 @@ import numpy as np
 from gripforce import controllers as ctl
 from gripforce import engine
 from gripforce import estimators as est
+from gripforce.canonical import DEFAULT_LAMBDAS
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import SOFT, Gripper, Params, Workpiece, choice, flag, integer, param
@@ -477,7 +478,8 @@ def pack_cases(scenarios: Sequence[Scenario]) -> CaseArrays:
         else:
             eps.append(np.zeros(1))
             ess.append(_none_state())
-        ctrl_kind, cp, cs0 = ctl.build_controller(sc.controller, sc.controller_config, model, Ts)
+        lambdas = sc.estimator_config.lambdas if sc.estimator_config is not None else DEFAULT_LAMBDAS
+        ctrl_kind, cp, cs0 = ctl.build_controller(sc.controller, sc.controller_config, model, Ts, lambdas)
         cps.append(cp)
         css.append(cs0)
     return CaseArrays(Ad=Ad, Bd=Bd, C=C, ep=np.stack(eps), es0=np.stack(ess), cp=np.stack(cps),

@@ -9,6 +9,7 @@ the surface (``s = 0`` at the first closed-loop sample).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -16,7 +17,9 @@ import numpy as np
 
 from gripforce.controllers import _kernel as K
 from gripforce.errors import ConfigError
+from gripforce.canonical import DEFAULT_LAMBDAS
 from gripforce.params import Gripper, Params, flag, param
+from gripforce.plant import hold_weights, zoh
 
 __all__ = [
     "CONTROLLERS",
@@ -131,6 +134,31 @@ class AdmittanceConfig(ControllerConfig):
     b_d: float = param(250.0, "N*s/m", doc="desired damping")
 
 
+@dataclass(frozen=True, kw_only=True)
+class OnlineConfig(ControllerConfig):
+    """Online VSS with the observer: super-twisting sliding mode plus a reference-model equivalent control.
+
+    ``u = u_ff + k1 |s|^(1/2) sgn(s) + v``, ``dv/dt = k2 sgn(s)``, on the surface ``s = c integral(e0) + e0``.
+    ``u_ff`` is the paper's equivalent control (29) evaluated on the estimated model driven along the sliding
+    dynamics ``dy_r/dt = c (y_d - y_r)``, not on the measured force: it carries the nominal input without
+    amplifying sensor noise and without closing a plant inversion inside the loop. Meant to run with the
+    estimator adapting from t = 0 (``protocol.adapt_during_force``). See docs/beyond-the-paper.md.
+    """
+
+    section: ClassVar[str] = "controller.vss-ao-online"
+    uses_estimator: ClassVar[bool] = True
+
+    c: float = param(20.0, "1/s", doc="sliding-surface gain")
+    k1: float = param(0.6, "V/N^0.5", lo_open=False, doc="super-twisting proportional-root gain")
+    k2: float = param(30.0, "V/s", lo_open=False, doc="super-twisting integral gain")
+    k1_trusted: float = param(0.05, "V/N^0.5", lo_open=False, doc="k1 once the estimate is trusted")
+    k2_trusted: float = param(1.0, "V/s", lo_open=False, doc="k2 once the estimate is trusted")
+    beta: float = param(1.0, "1", lo_open=False, hi=1.0, hi_open=False,
+                        doc="weight of the reference-model equivalent control (0: plain super-twisting)")
+    fix_b1: bool = flag(True, "use the known bhat1 = C_p B_p")
+    b1_floor: float = param(10.0, "N/(V*s)", doc="projection floor on the estimated bhat1")
+
+
 _CONFIGS: dict[str, type[ControllerConfig]] = {
     "vss": VSSConfig,
     "vss-ao": VSSAOConfig,
@@ -138,12 +166,13 @@ _CONFIGS: dict[str, type[ControllerConfig]] = {
     "sta": STAConfig,
     "pi": PIConfig,
     "admittance": AdmittanceConfig,
+    "vss-ao-online": OnlineConfig,
 }
 CONTROLLERS: tuple[str, ...] = tuple(_CONFIGS)
 """Valid controller names."""
 
 _KINDS = {"vss": K.VSS, "vss-ao": K.VSS_AO, "vss-bl": K.VSS_BL, "sta": K.STA, "pi": K.PI,
-          "admittance": K.ADMITTANCE}
+          "admittance": K.ADMITTANCE, "vss-ao-online": K.ONLINE}
 
 
 def check_name(name: str) -> str:
@@ -161,9 +190,9 @@ def config_type(name: str) -> type[ControllerConfig]:
     return _CONFIGS[check_name(name)]
 
 
-def build_controller(name: str, config: ControllerConfig | None, gripper: Gripper,
-                     sample_period_s: float) -> tuple[int, np.ndarray, np.ndarray]:
-    """``(kind, cp, cs0)`` for the kernels."""
+def build_controller(name: str, config: ControllerConfig | None, gripper: Gripper, sample_period_s: float,
+                     lambdas: tuple[float, float, float] = DEFAULT_LAMBDAS) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(kind, cp, cs0)`` for the kernels; ``lambdas`` are the estimator's canonical-form poles [1/s]."""
     cls = config_type(name)
     cfg = config if config is not None else cls()
     if type(cfg) is not cls:
@@ -176,8 +205,19 @@ def build_controller(name: str, config: ControllerConfig | None, gripper: Grippe
                        ("k1", K.C_K1), ("k2", K.C_K2), ("k_p", K.C_KP), ("k_i", K.C_KI), ("b1_floor", K.C_B1FLOOR)):
         if hasattr(cfg, fname):
             cp[off] = getattr(cfg, fname)
-    if isinstance(cfg, VSSAOConfig) and cfg.fix_b1:
+    if isinstance(cfg, (VSSAOConfig, OnlineConfig)) and cfg.fix_b1:
         cp[K.C_B1] = gripper.hf_gain
+    if isinstance(cfg, OnlineConfig):
+        cp[K.C_BETA] = cfg.beta
+        cp[K.C_ECT] = math.exp(-cfg.c * sample_period_s)
+        for i, lam in enumerate(lambdas):
+            phi, g0, g1, _ = hold_weights(np.array([[-lam]]), np.array([1.0]), sample_period_s)
+            cp[K.C_RPHI + i] = phi[0, 0]
+            cp[K.C_RG0 + i] = g0[0]
+            cp[K.C_RG1 + i] = g1[0]
+            cp[K.C_RH + i] = zoh(np.array([[-lam]]), np.array([1.0]), sample_period_s)[1][0]
+        cp[K.C_K1C] = cfg.k1_trusted
+        cp[K.C_K2C] = cfg.k2_trusted
     if isinstance(cfg, AdmittanceConfig):
         cp[K.C_KA] = gripper.B / (gripper.K_u * cfg.b_d)
     cs0 = np.zeros(K.CS_N)

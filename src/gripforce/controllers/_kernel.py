@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from gripforce.estimators._kernel import S_THETA, S_XHAT, _offsets
+from gripforce.estimators._kernel import S_CONF, S_THETA, S_V, S_W, S_XHAT, _offsets
 
 # --- controller kinds ------------------------------------------------------------------------------------
 VSS = 0  # switching VSS without observer (paper Fig. 3)
@@ -21,6 +21,7 @@ VSS_BL = 2  # VSS without observer, boundary layer sat(s/phi)
 STA = 3  # super-twisting
 PI = 4  # explicit PI force control with static feedforward
 ADMITTANCE = 5  # damping (admittance) control through the motor's back-EMF
+ONLINE = 6  # super-twisting sliding mode plus the equivalent control of the estimated reference model
 
 # --- configuration layout (cp) ---------------------------------------------------------------------------
 (C_C,  # sliding-surface gain c [1/s]
@@ -34,9 +35,14 @@ ADMITTANCE = 5  # damping (admittance) control through the motor's back-EMF
  C_KP, C_KI,  # PI gains [V/N], [V/(N*s)]
  C_KA,  # admittance gain [V/N]
  C_TS,  # sample period [s]
+ C_BETA,  # weight of the reference-model equivalent control (vss-ao-online; 0 switches it off)
+ C_ECT,  # exp(-c Ts): one-step decay of the reference model's error
+ C_RPHI, C_RG0, C_RG1, C_RH,  # 3 each: hold weights of the model's filters at lambda_2..4
+ C_K1C, C_K2C,  # super-twisting gains once the estimate is trusted (vss-ao-online)
  C_N) = _offsets(("c", 1), ("psi1", 1), ("psi2", 1), ("psi3", 1), ("psi4", 1), ("psi5", 1), ("kf", 1),
                  ("phi", 1), ("b1", 1), ("b1floor", 1), ("k1", 1), ("k2", 1), ("ku", 1), ("kp", 1), ("ki", 1),
-                 ("ka", 1), ("ts", 1))
+                 ("ka", 1), ("ts", 1), ("beta", 1), ("ect", 1), ("rphi", 3), ("rg0", 3), ("rg1", 3),
+                 ("rh", 3), ("k1c", 1), ("k2c", 1))
 
 # --- state layout (cs) -----------------------------------------------------------------------------------
 (CS_ACTIVE,  # 1 after the first closed-loop step
@@ -44,7 +50,11 @@ ADMITTANCE = 5  # damping (admittance) control through the motor's back-EMF
  CS_V,  # super-twisting integral term [V]
  CS_S,  # last sliding variable s [N]
  CS_UEQ,  # last equivalent control [V] (NaN where none)
- CS_N) = _offsets(("active", 1), ("int", 1), ("v", 1), ("s", 1), ("ueq", 1))
+ CS_YR,  # reference-model force [N]
+ CS_VR,  # 3: model filters y_r/(s + lambda_i)
+ CS_WR,  # 3: model filters u_ff/(s + lambda_i)
+ CS_WFF,  # weight given to the feedforward at the previous step
+ CS_N) = _offsets(("active", 1), ("int", 1), ("v", 1), ("s", 1), ("ueq", 1), ("yr", 1), ("vr", 3), ("wr", 3), ("wff", 1))
 
 
 @numba.njit(cache=True, inline="always")
@@ -57,9 +67,79 @@ def _sgn(x: float) -> float:
 
 
 @numba.njit(cache=True, inline="always")
+def _online_step(cp: np.ndarray, cs: np.ndarray, es: np.ndarray, y: float, yd: float, yd_dot: float) -> float:
+    """vss-ao-online: ``u = u_ff + k1 |s|^(1/2) sgn(s) + v``, ``dv/dt = k2 sgn(s)``.
+
+    ``u_ff`` is the equivalent control (29) evaluated on a reference model instead of the measured force: the
+    estimated canonical model whose force ``y_r`` obeys the sliding dynamics ``dy_r/dt = c (y_d - y_r) +
+    dy_d/dt``. Along it, (29) leaves the model's zero dynamics ``dx/dt = A_z x + f`` with
+    ``A_z = -diag(lambda) - bhat bhat1^-1 1'`` (eigenvalues: the plant zeros, down to -1e4 rad/s), integrated
+    by backward Euler so that they stay stable at any sample period. ``u_ff`` never sees the sensor noise;
+    the super-twisting term corrects what the estimate gets wrong.
+    """
+    c = cp[C_C]
+    Ts = cp[C_TS]
+    if cs[CS_ACTIVE] == 0.0:
+        cs[CS_ACTIVE] = 1.0
+        cs[CS_INT] = -(yd - y) / c
+        # The model starts where the plant is: the measured force and the estimator's filter states.
+        cs[CS_YR] = y
+        for i in range(3):
+            cs[CS_VR + i] = es[S_V + 1 + i]
+            cs[CS_WR + i] = es[S_W + 1 + i]
+        # The part of the static input y_d / K_u that the (not yet trusted) feedforward does not carry starts
+        # in the super-twisting integral.
+        w0 = cp[C_BETA] * es[S_CONF]
+        cs[CS_V] = (1.0 - w0) * yd / cp[C_KU]
+        cs[CS_WFF] = w0
+    e0 = yd - y
+    s = c * cs[CS_INT] + e0
+    cs[CS_S] = s
+    conf = es[S_CONF]
+    u_ff = 0.0
+    if cp[C_BETA] > 0.0:
+        b1 = cp[C_B1]
+        if b1 <= 0.0:
+            b1 = max(es[S_THETA + 4], cp[C_B1FLOOR])
+        yr = cs[CS_YR]
+        # Next model force (exact for a constant y_d over the period) and the slope it must have then.
+        yr1 = yd + (yr - yd) * cp[C_ECT]
+        dyr1 = c * (yd - yr1) + yd_dot
+        # The canonical form at the end of the period, dy/dt = a1 y + sum(a_i v_i + b_i w_i) + b1 u with the
+        # held u = u_ff, is solved for u_ff: implicit in u_ff, so the inverted zero dynamics (down to
+        # -1e4 rad/s) stay stable at any period; the model states are a_i v_i + b_i w_i for whatever the
+        # current estimate is (observer identity), so a new estimate needs no re-initialisation.
+        acc = dyr1 - es[S_THETA] * yr1
+        den = b1
+        for i in range(3):
+            vr1 = cp[C_RPHI + i] * cs[CS_VR + i] + cp[C_RG0 + i] * yr + cp[C_RG1 + i] * yr1
+            cs[CS_VR + i] = vr1
+            acc -= es[S_THETA + 1 + i] * vr1 + es[S_THETA + 5 + i] * cp[C_RPHI + i] * cs[CS_WR + i]
+            den += es[S_THETA + 5 + i] * cp[C_RH + i]
+        u_ff = acc / den
+        for i in range(3):
+            cs[CS_WR + i] = cp[C_RPHI + i] * cs[CS_WR + i] + cp[C_RH + i] * u_ff
+        cs[CS_YR] = yr1
+    # Hand over from the super-twisting integral to the feedforward as the estimator's confidence grows,
+    # without a bump: what the feedforward gains, the integral gives up.
+    w = cp[C_BETA] * conf
+    cs[CS_V] -= (w - cs[CS_WFF]) * u_ff
+    cs[CS_WFF] = w
+    cs[CS_UEQ] = w * u_ff
+    k1 = cp[C_K1C] + (1.0 - conf) * (cp[C_K1] - cp[C_K1C])
+    k2 = cp[C_K2C] + (1.0 - conf) * (cp[C_K2] - cp[C_K2C])
+    u = w * u_ff + k1 * math.sqrt(abs(s)) * _sgn(s) + cs[CS_V]
+    cs[CS_V] += Ts * k2 * _sgn(s)
+    cs[CS_INT] += Ts * e0
+    return u
+
+
+@numba.njit(cache=True, inline="always")
 def ctrl_step(kind: int, cp: np.ndarray, cs: np.ndarray, es: np.ndarray, y: float, yd: float,
               yd_dot: float) -> float:
     """One controller step; returns the unsaturated voltage [V]. ``es`` is the estimator state."""
+    if kind == ONLINE:
+        return _online_step(cp, cs, es, y, yd, yd_dot)
     e0 = yd - y
     c = cp[C_C]
     if cs[CS_ACTIVE] == 0.0:

@@ -54,10 +54,22 @@ class EstimatorConfig(Params):
     lambda3: float = param(DEFAULT_LAMBDAS[1], "1/s", doc="canonical-form pole lambda_3")
     lambda4: float = param(DEFAULT_LAMBDAS[2], "1/s", doc="canonical-form pole lambda_4")
     b1_floor: float = param(10.0, "N/(V*s)", lo_open=False, doc="projection floor on bhat_1")
+    confidence_from: float = param(1.0, "1", doc="scaled covariance at which the confidence starts to rise, "
+                                   "at Ts = 1e-4 s (the thresholds scale with Ts: fewer samples, less information)")
+    confidence_full: float = param(0.03, "1", doc="scaled covariance at which the confidence is 1, at Ts = 1e-4 s")
+    consistency_ok_N: float = param(0.1, "N", doc="RMS observer error below which the model is consistent")
+    consistency_bad_N: float = param(1.0, "N", doc="RMS observer error above which the confidence is 0")
+    consistency_tau_s: float = param(0.02, "s", doc="time constant of the RMS observer error")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_lambdas((self.lambda2, self.lambda3, self.lambda4))
+        if not self.consistency_ok_N < self.consistency_bad_N:
+            raise ParameterError(f"{self.section}.consistency_bad_N", self.consistency_bad_N,
+                                 f"> consistency_ok_N = {self.consistency_ok_N:g} N")
+        if not self.confidence_full < self.confidence_from:
+            raise ParameterError(f"{self.section}.confidence_full", self.confidence_full,
+                                 f"(0, confidence_from = {self.confidence_from:g})")
         if self.lambda1 in (self.lambda2, self.lambda3, self.lambda4):
             raise ParameterError(f"{self.section}.lambda1", self.lambda1, "(0, inf) 1/s, distinct from lambda2..4")
 
@@ -220,6 +232,11 @@ def build_estimator(
     ep[K.P_HFGAIN] = g.hf_gain
     ep[K.P_TS] = Ts
     ep[K.P_INVD:K.P_INVD + 3] = 1.0 / (lam[0] - lam[1:])
+    ep[K.P_CONF0] = math.log10(cfg.confidence_from * Ts / 1e-4)
+    ep[K.P_CONF1] = math.log10(cfg.confidence_full * Ts / 1e-4)
+    ep[K.P_E1A] = -math.expm1(-Ts / cfg.consistency_tau_s)
+    ep[K.P_E1OK] = cfg.consistency_ok_N
+    ep[K.P_E1BAD] = cfg.consistency_bad_N
 
     # Signal scales under the reference excitation, from the nominal plant's frequency response.
     from gripforce.plant import Plant
@@ -234,6 +251,8 @@ def build_estimator(
     es = np.zeros(n_es)
     es[K.S_THETA:K.S_THETA + 8] = th_nom
     es[K.S_WP:K.S_WP + 3] = np.nan
+    # The gradient law has no covariance: it reports full confidence; least squares starts at none.
+    es[K.S_CONF] = 1.0 if kind == K.PAPER else 0.0
     if kind == K.PAPER:
         assert isinstance(cfg, PaperConfig)
         u_nom = 0.5
@@ -350,6 +369,11 @@ class Estimator:
         if not np.all(np.isfinite(wp)):
             return None
         return Workpiece(m_w=float(wp[0]), b_w=float(wp[1]), k_w=float(wp[2]))
+
+    @property
+    def confidence(self) -> float:
+        """Confidence in the estimate, 0..1, from the least-squares covariance (1 for the gradient law)."""
+        return float(self.state[K.S_CONF])
 
     @property
     def diverged(self) -> bool:

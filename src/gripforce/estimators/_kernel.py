@@ -13,6 +13,8 @@ identity), and ``xhat_1`` integrated exactly for piecewise-constant ``thetahat``
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -48,10 +50,13 @@ def _offsets(*fields: tuple[str, int], start: int = 0) -> tuple[int, ...]:
  S_EPS,  # 3: eps2..4, the decaying observer-identity residual
  S_QPREV,  # static prediction thetahat' zeta + lambda1 v1 after the previous sample
  S_E1,  # observer output error xhat1 - y
+ S_CONF,  # confidence in the estimate, 0..1 (1 for the gradient law): covariance times consistency
+ S_CONFP,  # the covariance part of it
+ S_E1MS,  # low-passed square of the observer error e1 [N^2]
  S_SCR,  # 24: scratch (regressors, RLS gain, polynomials); keeps the step free of heap allocation
  S_NCOMMON) = _offsets(("theta", 8), ("xhat", 4), ("wp", 3), ("nsamp", 1), ("dprev", 1), ("yprev", 1), ("yprev2", 1),
                        ("uprev", 1), ("uprev2", 1), ("status", 1), ("v", 4), ("w", 4), ("eps", 3),
-                       ("qprev", 1), ("e1", 1), ("scr", 24))
+                       ("qprev", 1), ("e1", 1), ("conf", 1), ("confp", 1), ("e1ms", 1), ("scr", 24))
 SCR_ZETA = S_SCR  # 8: filtered regressor
 SCR_PHI = S_SCR + 8  # 8: scaled regressor
 SCR_PPHI = S_SCR + 16  # 8: P phi in RLS
@@ -71,8 +76,13 @@ S_PHY_CHAIN, S_PHY_VARTHETA, S_PHY_P, S_PHY_REG, S_PHY_N = _offsets(
  P_HFGAIN,  # known first Markov parameter C_p B_p [N/(V*s)]: the slope jump per volt of input step
  P_TS,
  P_INVD,  # 3: 1/(lambda1 - lambda_i), i = 2..4
+ P_CONF0,  # log10 of the covariance entry at which the confidence starts to rise from 0
+ P_CONF1,  # log10 of the covariance entry at which the confidence reaches 1
+ P_E1A,  # 1 - exp(-Ts/tau): low-pass of e1^2 for the consistency check
+ P_E1OK, P_E1BAD,  # RMS observer error [N] below which the model is consistent, above which it is not
  P_NCOMMON) = _offsets(("lam", 4), ("phi", 4), ("g0", 4), ("g1", 4), ("gc", 4), ("h", 4), ("thnom", 8),
-                       ("b1floor", 1), ("hfgain", 1), ("ts", 1), ("invd", 3))
+                       ("b1floor", 1), ("hfgain", 1), ("ts", 1), ("invd", 3), ("conf0", 1), ("conf1", 1), ("e1a", 1),
+                       ("e1ok", 1), ("e1bad", 1))
 P_GAMMA, P_DEADZONE, P_SIGMA, P_PAPER_N = _offsets(("gamma", 8), ("deadzone", 1), ("sigma", 1), start=P_NCOMMON)
 P_RLS_FORGET, P_RLS_PMAX, P_RLS_PMIN, P_RLS_P0, P_RLS_INVZ, P_RLS_N = _offsets(
     ("forget", 1), ("pmax", 1), ("pmin", 1), ("p0", 1), ("invz", 1), start=P_NCOMMON)
@@ -213,6 +223,15 @@ def _physical_regression(ep: np.ndarray, es: np.ndarray, y: float, curv: float) 
 
 
 @numba.njit(cache=True, inline="always")
+def _confidence(ep: np.ndarray, p_worst: float) -> float:
+    """0 while the worst scaled variance is above 10^conf0, 1 below 10^conf1, log-linear between."""
+    if not p_worst > 0.0:
+        return 1.0
+    c = (ep[P_CONF0] - math.log10(p_worst)) / (ep[P_CONF0] - ep[P_CONF1])
+    return min(1.0, max(0.0, c))
+
+
+@numba.njit(cache=True, inline="always")
 def _finite8(x: np.ndarray, off: int) -> bool:  # noqa: D401
     for i in range(8):
         if not np.isfinite(x[off + i]):
@@ -262,6 +281,7 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
         es[S_XHAT] = q_new + ep[P_PHI] * (es[S_XHAT] - es[S_QPREV])
     e1 = es[S_XHAT] - y
     es[S_E1] = e1
+    es[S_E1MS] += ep[P_E1A] * (e1 * e1 - es[S_E1MS])
     if adapt and es[S_STATUS] == 0.0:
         if kind == PAPER:
             if abs(e1) > ep[P_DEADZONE]:
@@ -289,6 +309,10 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
                        ep[P_RLS_PMIN])
             for i in range(8):
                 es[S_THETA + i] = es[S_RLS_VARTHETA + i] * ep[P_THNOM + i]
+            p_worst = 0.0
+            for i in range(8):
+                p_worst = max(p_worst, es[S_RLS_P + 9 * i])
+            es[S_CONFP] = _confidence(ep, p_worst)
             if es[S_THETA + 4] < ep[P_B1FLOOR]:
                 es[S_THETA + 4] = ep[P_B1FLOOR]
         else:
@@ -304,9 +328,17 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
                 es[S_WP + i] = v
             canonical_from_physical(ep, P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es, S_THETA,
                                     SCR_POLY)
+            # m_w is only weakly identifiable (spec §4.3): the confidence follows b_w and k_w.
+            es[S_CONFP] = _confidence(ep, max(es[S_PHY_P + 4], es[S_PHY_P + 8]))
         if not _finite8(es, S_THETA):
             es[S_STATUS] = 1.0
         # thetahat jumps: xhat1 is continuous, so the observer's deviation from the new prediction jumps.
+    if kind != PAPER:
+        # A model that cannot predict the force (an estimate pinned at the box, a wrong gripper model) is not
+        # trusted however small its covariance: the confidence falls as the observer error grows.
+        rms = math.sqrt(es[S_E1MS])
+        cons = min(1.0, max(0.0, (ep[P_E1BAD] - rms) / (ep[P_E1BAD] - ep[P_E1OK])))
+        es[S_CONF] = es[S_CONFP] * cons
     es[S_QPREV] = _prediction(ep, es) if es[S_STATUS] == 0.0 else q_new
     for i in range(3):
         es[S_XHAT + 1 + i] = (es[S_THETA + 1 + i] * es[S_V + 1 + i] + es[S_THETA + 5 + i] * es[S_W + 1 + i]

@@ -1,0 +1,58 @@
+"""``gripforce codegen``: dependency-free C for a scenario's estimator and controller."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from gripforce.cli import UsageError, add_scenario_flags, scenario_from_args
+
+__all__ = ["register"]
+
+
+def _writable_dir(path: str) -> Path:
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        probe = d / ".gripforce-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"--out {path!r} is not a writable directory: {exc.strerror or exc}") from None
+    return d
+
+
+def _cmd_codegen(args: argparse.Namespace) -> int:
+    from gripforce import codegen
+
+    sc = scenario_from_args(args)
+    codegen.check_supported(sc)
+    precision = "float" if args.float else "double"
+    files = codegen.generate(sc, prefix=args.prefix, precision=precision)
+    out = _writable_dir(args.out)
+    try:
+        for name, text in files.items():
+            (out / name).write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise UsageError(f"cannot write into --out {args.out!r}: {exc.strerror or exc}") from None
+    print(f"gripforce codegen: {sc.controller} with estimator {sc.estimator}, Ts = {sc.sample_period_s:g} s, "
+          f"{precision} precision, prefix {args.prefix!r}")
+    for name in files:
+        print(f"  wrote {out / name}")
+    return 0
+
+
+def register(sub: Any) -> None:
+    from gripforce.codegen import SUPPORTED_CONTROLLERS, SUPPORTED_ESTIMATORS
+
+    p = sub.add_parser("codegen", help="generate dependency-free C99 for the estimator and controller",
+                       description="Generate gripforce_ctrl.h, gripforce_ctrl.c and example_main.c. Supported "
+                                   f"controllers: {', '.join(SUPPORTED_CONTROLLERS)}; estimators: "
+                                   f"{', '.join(SUPPORTED_ESTIMATORS)}.")
+    add_scenario_flags(p)
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
+    p.add_argument("--float", action="store_true", help="single-precision arithmetic (small MCUs)")
+    p.add_argument("--prefix", default="gf_", metavar="PREFIX",
+                   help="prefix of every generated identifier (default gf_; macros use it upper-cased)")
+    p.set_defaults(func=_cmd_codegen)
