@@ -363,7 +363,7 @@ static void est_update(real *es, real y, int adapt)
     real nsamp = es[S_NSAMP];
     int first = nsamp == 0.0;
     real curv = 0.0;
-    real Ts, d_now, yp, up, q_new, e1, rms, cons;
+    real Ts, d_now, yp, up, q_new, e1, bias, cons;
 $adapt_decls    int i, j;
     if (nsamp >= 2.0) {
         Ts = P_TS;
@@ -390,15 +390,15 @@ $regression    zeta_from_bank(es);
     }
     e1 = es[S_XHAT] - y;
     es[S_E1] = e1;
-    es[S_E1MS] += P_E1A * (e1 * e1 - es[S_E1MS]);
+    es[S_E1LP] += P_E1A * (e1 - es[S_E1LP]);
     if (adapt && es[S_STATUS] == 0.0) {
 $adapt_body        if (!finite8(es, S_THETA)) {
             es[S_STATUS] = 1.0;
         }
     }
     /* A model that cannot predict the force is not trusted however small its covariance. */
-    rms = $sqrt(es[S_E1MS]);
-    cons = pymin(1.0, pymax(0.0, (P_E1BAD - rms) / (P_E1BAD - P_E1OK)));
+    bias = $fabs(es[S_E1LP]);
+    cons = pymin(1.0, pymax(0.0, (P_E1BAD - bias) / (P_E1BAD - P_E1OK)));
     es[S_CONF] = es[S_CONFP] * cons;
     es[S_QPREV] = es[S_STATUS] == 0.0 ? prediction(es) : q_new;
     for (i = 0; i < 3; i++) {

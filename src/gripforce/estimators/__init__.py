@@ -57,9 +57,10 @@ class EstimatorConfig(Params):
     confidence_from: float = param(1.0, "1", doc="scaled covariance at which the confidence starts to rise, "
                                    "at Ts = 1e-4 s (the thresholds scale with Ts: fewer samples, less information)")
     confidence_full: float = param(0.03, "1", doc="scaled covariance at which the confidence is 1, at Ts = 1e-4 s")
-    consistency_ok_N: float = param(0.1, "N", doc="RMS observer error below which the model is consistent")
-    consistency_bad_N: float = param(1.0, "N", doc="RMS observer error above which the confidence is 0")
-    consistency_tau_s: float = param(0.02, "s", doc="time constant of the RMS observer error")
+    consistency_ok_N: float = param(0.1, "N", doc="observer-error bias below which the model is consistent, at "
+                                    "Ts = 1e-4 s (scaled with Ts: the observer's own sampling error grows with it)")
+    consistency_bad_N: float = param(1.0, "N", doc="observer-error bias above which the confidence is 0, at Ts = 1e-4 s")
+    consistency_tau_s: float = param(0.02, "s", doc="time constant of the low-passed observer error")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -235,8 +236,8 @@ def build_estimator(
     ep[K.P_CONF0] = math.log10(cfg.confidence_from * Ts / 1e-4)
     ep[K.P_CONF1] = math.log10(cfg.confidence_full * Ts / 1e-4)
     ep[K.P_E1A] = -math.expm1(-Ts / cfg.consistency_tau_s)
-    ep[K.P_E1OK] = cfg.consistency_ok_N
-    ep[K.P_E1BAD] = cfg.consistency_bad_N
+    ep[K.P_E1OK] = cfg.consistency_ok_N * Ts / 1e-4
+    ep[K.P_E1BAD] = cfg.consistency_bad_N * Ts / 1e-4
 
     # Signal scales under the reference excitation, from the nominal plant's frequency response.
     from gripforce.plant import Plant

@@ -52,11 +52,11 @@ def _offsets(*fields: tuple[str, int], start: int = 0) -> tuple[int, ...]:
  S_E1,  # observer output error xhat1 - y
  S_CONF,  # confidence in the estimate, 0..1 (1 for the gradient law): covariance times consistency
  S_CONFP,  # the covariance part of it
- S_E1MS,  # low-passed square of the observer error e1 [N^2]
+ S_E1LP,  # low-passed observer error e1 [N]: its bias, which sensor noise averages out of
  S_SCR,  # 24: scratch (regressors, RLS gain, polynomials); keeps the step free of heap allocation
  S_NCOMMON) = _offsets(("theta", 8), ("xhat", 4), ("wp", 3), ("nsamp", 1), ("dprev", 1), ("yprev", 1), ("yprev2", 1),
                        ("uprev", 1), ("uprev2", 1), ("status", 1), ("v", 4), ("w", 4), ("eps", 3),
-                       ("qprev", 1), ("e1", 1), ("conf", 1), ("confp", 1), ("e1ms", 1), ("scr", 24))
+                       ("qprev", 1), ("e1", 1), ("conf", 1), ("confp", 1), ("e1lp", 1), ("scr", 24))
 SCR_ZETA = S_SCR  # 8: filtered regressor
 SCR_PHI = S_SCR + 8  # 8: scaled regressor
 SCR_PPHI = S_SCR + 16  # 8: P phi in RLS
@@ -78,8 +78,8 @@ S_PHY_CHAIN, S_PHY_VARTHETA, S_PHY_P, S_PHY_REG, S_PHY_N = _offsets(
  P_INVD,  # 3: 1/(lambda1 - lambda_i), i = 2..4
  P_CONF0,  # log10 of the covariance entry at which the confidence starts to rise from 0
  P_CONF1,  # log10 of the covariance entry at which the confidence reaches 1
- P_E1A,  # 1 - exp(-Ts/tau): low-pass of e1^2 for the consistency check
- P_E1OK, P_E1BAD,  # RMS observer error [N] below which the model is consistent, above which it is not
+ P_E1A,  # 1 - exp(-Ts/tau): low-pass of e1 for the consistency check
+ P_E1OK, P_E1BAD,  # observer-error bias [N] below which the model is consistent, above which it is not
  P_NCOMMON) = _offsets(("lam", 4), ("phi", 4), ("g0", 4), ("g1", 4), ("gc", 4), ("h", 4), ("thnom", 8),
                        ("b1floor", 1), ("hfgain", 1), ("ts", 1), ("invd", 3), ("conf0", 1), ("conf1", 1), ("e1a", 1),
                        ("e1ok", 1), ("e1bad", 1))
@@ -281,7 +281,7 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
         es[S_XHAT] = q_new + ep[P_PHI] * (es[S_XHAT] - es[S_QPREV])
     e1 = es[S_XHAT] - y
     es[S_E1] = e1
-    es[S_E1MS] += ep[P_E1A] * (e1 * e1 - es[S_E1MS])
+    es[S_E1LP] += ep[P_E1A] * (e1 - es[S_E1LP])
     if adapt and es[S_STATUS] == 0.0:
         if kind == PAPER:
             if abs(e1) > ep[P_DEADZONE]:
@@ -336,8 +336,8 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
     if kind != PAPER:
         # A model that cannot predict the force (an estimate pinned at the box, a wrong gripper model) is not
         # trusted however small its covariance: the confidence falls as the observer error grows.
-        rms = math.sqrt(es[S_E1MS])
-        cons = min(1.0, max(0.0, (ep[P_E1BAD] - rms) / (ep[P_E1BAD] - ep[P_E1OK])))
+        bias = abs(es[S_E1LP])
+        cons = min(1.0, max(0.0, (ep[P_E1BAD] - bias) / (ep[P_E1BAD] - ep[P_E1OK])))
         es[S_CONF] = es[S_CONFP] * cons
     es[S_QPREV] = _prediction(ep, es) if es[S_STATUS] == 0.0 else q_new
     for i in range(3):
