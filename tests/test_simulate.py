@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import subprocess
@@ -13,7 +12,7 @@ import pytest
 import scipy.integrate
 import scipy.signal
 
-from gripforce import HARD, SOFT, Gripper, Plant, Workpiece
+from gripforce import HARD, SOFT, Plant, Workpiece
 from gripforce.controllers import PIConfig, VSSBLConfig
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.noise import normal_sequence
@@ -241,7 +240,7 @@ def test_scenario_rejects_bad_combinations() -> None:
         Scenario(controller="vss-ao", estimator="none")
     with pytest.raises(ParameterError, match="whole multiple"):
         Scenario(simulation=SimulationConfig(sample_period_s=3e-4))
-    with pytest.raises(ParameterError, match="protocol.force_N"):
+    with pytest.raises(ParameterError, match=r"protocol\.force_N"):
         Protocol(force_N=-1.0)
 
 

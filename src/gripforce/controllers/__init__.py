@@ -15,9 +15,9 @@ from typing import ClassVar
 
 import numpy as np
 
+from gripforce.canonical import DEFAULT_LAMBDAS
 from gripforce.controllers import _kernel as K
 from gripforce.errors import ConfigError
-from gripforce.canonical import DEFAULT_LAMBDAS
 from gripforce.params import Gripper, Params, flag, param
 from gripforce.plant import hold_weights, zoh
 

@@ -54,7 +54,8 @@ ONLINE = 6  # super-twisting sliding mode plus the equivalent control of the est
  CS_VR,  # 3: model filters y_r/(s + lambda_i)
  CS_WR,  # 3: model filters u_ff/(s + lambda_i)
  CS_WFF,  # weight given to the feedforward at the previous step
- CS_N) = _offsets(("active", 1), ("int", 1), ("v", 1), ("s", 1), ("ueq", 1), ("yr", 1), ("vr", 3), ("wr", 3), ("wff", 1))
+ CS_N) = _offsets(("active", 1), ("int", 1), ("v", 1), ("s", 1), ("ueq", 1), ("yr", 1), ("vr", 3), ("wr", 3),
+                  ("wff", 1))
 
 
 @numba.njit(cache=True, inline="always")

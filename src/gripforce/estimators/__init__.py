@@ -59,7 +59,8 @@ class EstimatorConfig(Params):
     confidence_full: float = param(0.03, "1", doc="scaled covariance at which the confidence is 1, at Ts = 1e-4 s")
     consistency_ok_N: float = param(0.1, "N", doc="observer-error bias below which the model is consistent, at "
                                     "Ts = 1e-4 s (scaled with Ts: the observer's own sampling error grows with it)")
-    consistency_bad_N: float = param(1.0, "N", doc="observer-error bias above which the confidence is 0, at Ts = 1e-4 s")
+    consistency_bad_N: float = param(1.0, "N",
+                                     doc="observer-error bias above which the confidence is 0, at Ts = 1e-4 s")
     consistency_tau_s: float = param(0.02, "s", doc="time constant of the low-passed observer error")
 
     def __post_init__(self) -> None:
@@ -113,7 +114,7 @@ class PhysicalConfig(EstimatorConfig):
 
     section: ClassVar[str] = "estimator.physical"
 
-    lambda_f: float = param(100.0, "1/s", doc="pole of the 5th-order regression filter 1/(s + lambda_f)^5")
+    lambda_f: float = param(50.0, "1/s", doc="pole of the 5th-order regression filter 1/(s + lambda_f)^5")
     forgetting: float = param(1.0, "1", hi=1.0, hi_open=False, doc="forgetting factor per sample")
     p0: float = param(1e4, "1", doc="initial covariance (scaled coordinates)")
     m_w_min: float = param(0.01, "kg", doc="projection range of m_w, lower")

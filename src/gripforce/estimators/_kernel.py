@@ -232,7 +232,7 @@ def _confidence(ep: np.ndarray, p_worst: float) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def _finite8(x: np.ndarray, off: int) -> bool:  # noqa: D401
+def _finite8(x: np.ndarray, off: int) -> bool:
     for i in range(8):
         if not np.isfinite(x[off + i]):
             return False

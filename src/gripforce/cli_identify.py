@@ -1,0 +1,118 @@
+"""``gripforce identify``: the open-loop identification experiment (issue #3)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+import numpy as np
+
+from gripforce.cli import UsageError, _float, add_scenario_flags, print_json, scenario_from_args
+
+__all__ = ["register"]
+
+
+def _load_excitation(path: str) -> np.ndarray:
+    try:
+        data = np.loadtxt(path, dtype=float, comments="#", delimiter=None, ndmin=1)
+    except OSError as exc:
+        raise UsageError(f"cannot read --excitation-file {path!r}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise UsageError(f"--excitation-file {path!r}: not a column of numbers: {exc}") from None
+    if data.ndim != 1:
+        raise UsageError(f"--excitation-file {path!r}: expected one value per line (one column)")
+    return data
+
+
+def _fmt(v: float | None, spec: str = ".6g") -> str:
+    if v is None or not math.isfinite(v):
+        return "n/a"
+    return format(v, spec)
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from gripforce.estimators import ESTIMATORS
+    from gripforce.identify import identify
+
+    for flag, value in (("--duration", args.duration), ("--ts", args.ts), ("--noise-std", args.noise_std)):
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"{flag} must be a finite number, got {value!r}")
+    if args.duration <= 0:
+        raise UsageError(f"--duration must be positive [s], got {args.duration!r}")
+    if args.ts is not None:
+        if args.ts <= 0:
+            raise UsageError(f"--ts must be positive [s], got {args.ts!r}")
+        if args.ts > args.duration:
+            raise UsageError(f"--ts = {args.ts!r} s is larger than the duration {args.duration!r} s")
+    if args.noise_std is not None and args.noise_std < 0:
+        raise UsageError(f"--noise-std must be non-negative [N], got {args.noise_std!r}")
+    if args.estimator is not None and args.estimator not in ESTIMATORS:
+        raise UsageError(f"--estimator must be one of {', '.join(ESTIMATORS)}, got {args.estimator!r}")
+    # The sample period decides the number of samples; the scenario is then built with the matching
+    # identification protocol in one validated step (a default 1 s + 1 s protocol need not suit any Ts).
+    if args.ts is not None:
+        Ts = args.ts
+    elif args.config:
+        from gripforce.simulate import load_scenario
+
+        Ts = load_scenario(args.config).sample_period_s
+    else:
+        from gripforce.simulate import SimulationConfig
+
+        Ts = SimulationConfig().sample_period_s
+    if Ts > args.duration:
+        raise UsageError(f"the sample period {Ts!r} s is larger than the duration {args.duration!r} s")
+    n = max(1, round(args.duration / Ts))
+    sc = scenario_from_args(args, identification_s=n * Ts, force_phase_s=0.0, adapt_during_force=False)
+    if sc.estimator == "none" and args.estimator is None:
+        sc = sc.replace(estimator="physical")  # the command's default estimator
+    excitation: Any = args.excitation
+    if args.excitation_file:
+        excitation = _load_excitation(args.excitation_file)
+    res = identify(sc, duration_s=args.duration, excitation=excitation)
+    if args.plot:
+        res.plot(args.plot)
+    summary = res.summary()
+    if args.json:
+        print_json(summary)
+        return 0
+    wp = sc.workpiece
+    print(f"gripforce identify: estimator {res.estimator}, {res.excitation} excitation for {res.duration_s:g} s, "
+          f"Ts = {res.sample_period_s:g} s, noise {sc.sensor.noise_std_N:g} N (seed {sc.sensor.seed})")
+    print(f"  true workpiece       k_w = {wp.k_w:g} N/m, b_w = {wp.b_w:g} N*s/m, m_w = {wp.m_w:g} kg")
+    if res.diverged:
+        print("  DIVERGED: the estimate became non-finite; no estimate is reported")
+        return 0
+    if summary["k_w"] is not None:
+        k_pct = _fmt(100 * summary["k_w_rel_error"], ".3g")
+        b_pct = _fmt(100 * summary["b_w_rel_error"], ".3g")
+        print(f"  identified           k_w = {_fmt(summary['k_w'])} N/m ({k_pct} %),"
+              f" b_w = {_fmt(summary['b_w'])} N*s/m ({b_pct} %), m_w = {_fmt(summary['m_w'])} kg")
+    else:
+        rec = summary["recovered_from_theta"]
+        print(f"  from theta-hat       k_w = {_fmt(rec['k_w'])} N/m, b_w = {_fmt(rec['b_w'])} N*s/m, "
+              f"m_w = {_fmt(rec['m_w'])} kg")
+    print(f"  a-hat                {', '.join(_fmt(v) for v in summary['a'])}")
+    print(f"  a true               {', '.join(_fmt(v) for v in summary['a_true'])}")
+    print(f"  b-hat                {', '.join(_fmt(v) for v in summary['b'])}")
+    print(f"  b true               {', '.join(_fmt(v) for v in summary['b_true'])}")
+    print(f"  theta_rel_error      {_fmt(summary['theta_rel_error'], '.3g')}  (max_i |th_i - th_true_i| / |th_true_i|)")
+    print(f"  time_to_1pct_s       {_fmt(summary['time_to_1pct_s'])}")
+    print(f"  converged            {summary['converged']}  ({summary['converged_criterion']})")
+    print(f"  |e1| RMS             {_fmt(summary['e1_rms_first_10pct_N'], '.3g')} N (first 10 %) -> "
+          f"{_fmt(summary['e1_rms_last_10pct_N'], '.3g')} N (last 10 %)")
+    return 0
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("identify", help="run the open-loop identification experiment and report the estimates")
+    add_scenario_flags(p, controller=False)
+    p.add_argument("--duration", type=_float, default=1.0, metavar="S", help="experiment length [s] (default 1)")
+    p.add_argument("--excitation", choices=("multisine", "prbs"), default="multisine",
+                   help="identification input: the spec's multisine (default) or a PRBS")
+    p.add_argument("--excitation-file", metavar="FILE",
+                   help="user-given input [V]: a text file with one value per sample (overrides --excitation)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="plot the estimates against the truth to this file")
+    p.set_defaults(func=_cmd_identify)
