@@ -475,7 +475,80 @@ def run_case(
     )
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
+def _one_case(
+    i: int,
+    Ad: np.ndarray,
+    Bd: np.ndarray,
+    C: np.ndarray,
+    est_kind: int,
+    ep: np.ndarray,
+    es0: np.ndarray,
+    ctrl_kind: int,
+    cp: np.ndarray,
+    cs0: np.ndarray,
+    mode: np.ndarray,
+    u_ol: np.ndarray,
+    shape: np.ndarray,
+    shape_dot: np.ndarray,
+    adapt: np.ndarray,
+    force_N: np.ndarray,
+    noise_std: np.ndarray,
+    quant: np.ndarray,
+    delay: np.ndarray,
+    seed: int,
+    case_index: np.ndarray,
+    u_max: np.ndarray,
+    Ts: float,
+    force_limit: float,
+    sat_steps: int,
+    k_m0: int,
+    trace: np.ndarray,
+    metrics: np.ndarray,
+    est_out: np.ndarray,
+    termination: np.ndarray,
+    steps: np.ndarray,
+    dummy: np.ndarray,
+) -> None:
+    n_tr = trace.shape[0]
+    es = es0[i].copy()
+    cs = cs0[i].copy()
+    tr = trace[i] if i < n_tr else dummy
+    t, kk = run_case(
+        Ad[i],
+        Bd[i],
+        C[i],
+        est_kind,
+        ep[i],
+        es,
+        ctrl_kind,
+        cp[i],
+        cs,
+        mode,
+        u_ol,
+        shape,
+        shape_dot,
+        adapt,
+        force_N[i],
+        noise_std[i],
+        quant[i],
+        delay[i],
+        case_seed(seed, case_index[i]),
+        u_max[i],
+        Ts,
+        force_limit,
+        sat_steps,
+        k_m0,
+        i < n_tr,
+        tr,
+        metrics[i],
+        est_out[i],
+    )
+    termination[i] = t
+    steps[i] = kk
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
 def run_batch(
     Ad: np.ndarray,
     Bd: np.ndarray,
@@ -508,43 +581,114 @@ def run_batch(
     termination: np.ndarray,
     steps: np.ndarray,
 ) -> None:
-    """Simulate ``nc`` cases. Per-case arrays have a leading case axis; ``trace`` holds the first cases."""
-    nc = Ad.shape[0]
-    n_tr = trace.shape[0]
+    """Simulate ``nc`` cases on all cores. Per-case arrays have a leading case axis; ``trace`` holds the first
+    cases. ``run_batch_serial`` takes the same arguments and runs on the calling thread (no thread-pool start,
+    which costs more than a single case)."""
     dummy = np.zeros((1, trace.shape[2]))
-    for i in numba.prange(nc):
-        es = es0[i].copy()
-        cs = cs0[i].copy()
-        tr = trace[i] if i < n_tr else dummy
-        t, kk = run_case(
-            Ad[i],
-            Bd[i],
-            C[i],
+    for i in numba.prange(Ad.shape[0]):
+        _one_case(
+            i,
+            Ad,
+            Bd,
+            C,
             est_kind,
-            ep[i],
-            es,
+            ep,
+            es0,
             ctrl_kind,
-            cp[i],
-            cs,
+            cp,
+            cs0,
             mode,
             u_ol,
             shape,
             shape_dot,
             adapt,
-            force_N[i],
-            noise_std[i],
-            quant[i],
-            delay[i],
-            case_seed(seed, case_index[i]),
-            u_max[i],
+            force_N,
+            noise_std,
+            quant,
+            delay,
+            seed,
+            case_index,
+            u_max,
             Ts,
             force_limit,
             sat_steps,
             k_m0,
-            i < n_tr,
-            tr,
-            metrics[i],
-            est_out[i],
+            trace,
+            metrics,
+            est_out,
+            termination,
+            steps,
+            dummy,
         )
-        termination[i] = t
-        steps[i] = kk
+
+
+@numba.njit(cache=True, nogil=True)
+def run_batch_serial(
+    Ad: np.ndarray,
+    Bd: np.ndarray,
+    C: np.ndarray,
+    est_kind: int,
+    ep: np.ndarray,
+    es0: np.ndarray,
+    ctrl_kind: int,
+    cp: np.ndarray,
+    cs0: np.ndarray,
+    mode: np.ndarray,
+    u_ol: np.ndarray,
+    shape: np.ndarray,
+    shape_dot: np.ndarray,
+    adapt: np.ndarray,
+    force_N: np.ndarray,
+    noise_std: np.ndarray,
+    quant: np.ndarray,
+    delay: np.ndarray,
+    seed: int,
+    case_index: np.ndarray,
+    u_max: np.ndarray,
+    Ts: float,
+    force_limit: float,
+    sat_steps: int,
+    k_m0: int,
+    trace: np.ndarray,
+    metrics: np.ndarray,
+    est_out: np.ndarray,
+    termination: np.ndarray,
+    steps: np.ndarray,
+) -> None:
+    """:func:`run_batch` on the calling thread."""
+    dummy = np.zeros((1, trace.shape[2]))
+    for i in range(Ad.shape[0]):
+        _one_case(
+            i,
+            Ad,
+            Bd,
+            C,
+            est_kind,
+            ep,
+            es0,
+            ctrl_kind,
+            cp,
+            cs0,
+            mode,
+            u_ol,
+            shape,
+            shape_dot,
+            adapt,
+            force_N,
+            noise_std,
+            quant,
+            delay,
+            seed,
+            case_index,
+            u_max,
+            Ts,
+            force_limit,
+            sat_steps,
+            k_m0,
+            trace,
+            metrics,
+            est_out,
+            termination,
+            steps,
+            dummy,
+        )

@@ -7,6 +7,7 @@ estimator adapting, then a 1 s, 10 N force step with the estimates frozen.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import tomllib
@@ -286,7 +287,21 @@ def prbs(n: int, Ts: float, bit_s: float, offset_V: float, amplitude_V: float) -
 
 
 def protocol_arrays(protocol: Protocol, Ts: float, excitation: np.ndarray | None = None) -> ProtocolArrays:
-    """Sample the protocol at period ``Ts``; ``excitation`` overrides the identification input."""
+    """Sample the protocol at period ``Ts``; ``excitation`` overrides the identification input.
+
+    Without ``excitation`` the result is cached and shared: treat its arrays as read-only.
+    """
+    if excitation is None:
+        return _protocol_arrays_cached(protocol, float(Ts))
+    return _protocol_arrays(protocol, Ts, excitation)
+
+
+@functools.lru_cache(maxsize=32)
+def _protocol_arrays_cached(protocol: Protocol, Ts: float) -> ProtocolArrays:
+    return _protocol_arrays(protocol, Ts, None)
+
+
+def _protocol_arrays(protocol: Protocol, Ts: float, excitation: np.ndarray | None) -> ProtocolArrays:
     check_phases(protocol, Ts)
     n_id = int(round(protocol.identification_s / Ts))
     n_f = int(round(protocol.force_phase_s / Ts))
@@ -524,7 +539,9 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
     term = np.empty(nc, dtype=np.int8)
     steps = np.empty(nc, dtype=np.int64)
     sat_steps = max(1, int(round(first.simulation.saturation_limit_s / Ts)))
-    engine.run_batch(packed.Ad, packed.Bd, packed.C, packed.est_kind, packed.ep, packed.es0, packed.ctrl_kind,
+    # A single case runs on the calling thread: starting the thread pool costs more than the case.
+    kernel = engine.run_batch_serial if nc == 1 else engine.run_batch
+    kernel(packed.Ad, packed.Bd, packed.C, packed.est_kind, packed.ep, packed.es0, packed.ctrl_kind,
                      packed.cp, packed.cs0, pa.mode, pa.u_open, pa.shape, pa.shape_dot, pa.adapt, force, noise,
                      quant, delay, sd, idx, u_max, Ts, first.simulation.force_limit_N, sat_steps, pa.k_force,
                      traces, metrics, est_out, term, steps)

@@ -12,6 +12,7 @@ apart from it (so the same step code runs in the batch simulator, the real-time 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -204,6 +205,16 @@ def build_estimator(
     config: EstimatorConfig | None = None,
 ) -> EstimatorSpec:
     """Build the configuration vector and initial state of estimator ``name`` for a gripper and a period."""
+    if isinstance(sample_period_s, bool) or not isinstance(sample_period_s, (int, float)):
+        raise ParameterError("sample_period_s", sample_period_s, "(0, inf) s")
+    spec = _build_cached(name, gripper if gripper is not None else Gripper(), float(sample_period_s), config)
+    # The cache shares one spec: hand out copies of its arrays.
+    return dataclasses.replace(spec, params=spec.params.copy(), state0=spec.state0.copy())
+
+
+@functools.lru_cache(maxsize=256)
+def _build_cached(name: str, gripper: Gripper, sample_period_s: float, config: EstimatorConfig | None
+                  ) -> EstimatorSpec:
     if name not in CONFIG_TYPES:
         raise ConfigError(f"unknown estimator {name!r}; valid estimators: {', '.join(ESTIMATORS)}")
     cfg = config if config is not None else CONFIG_TYPES[name]()
