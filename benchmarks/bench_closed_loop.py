@@ -5,6 +5,7 @@ Prints, from one run on this machine:
 - the same loop run as plain NumPy/Python (the same source with numba's JIT disabled, in a subprocess);
 - python-control's discrete-time ``input_output_response`` on the same loop, the plant sampled at Ts;
 - the batch throughput in case-steps/s at 1, 100 and 10,000 cases;
+- the per-step cost of vss-ao-online against vss-ao (issue #7: at most 2x);
 and the ratios. Target: >= 300x faster than python-control per simulation.
 
 Usage: ``python benchmarks/bench_closed_loop.py [--quick] [--controller NAME]``
@@ -129,6 +130,10 @@ def main() -> None:
         thr = batch_throughput(args.controller, n)
         base = base or thr
         print(f"  batch {n:6d} cases            {thr:12.3e} case-steps/s ({thr / base:5.2f}x the 1-case rate)")
+    # Issue #7: the online controller (estimator adapting throughout) must stay within 2x of vss-ao per step.
+    ns_ao = compiled_single(Scenario(controller="vss-ao"))
+    ns_on = compiled_single(Scenario(controller="vss-ao-online"))
+    print(f"  vss-ao-online vs vss-ao       {ns_on:8.1f} vs {ns_ao:8.1f} ns/step ({ns_on / ns_ao:4.2f}x; target <= 2x)")
     print(json.dumps({"compiled_ns_per_step": ns_c, "python_ns_per_step": ns_py,
                       "python_control_ns_per_step": ns_pc, "ratio_vs_python_control": ns_pc / ns_c}))
 
