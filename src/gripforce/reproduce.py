@@ -29,11 +29,11 @@ def format_table(results: dict[tuple[str, str], SimulationResult]) -> str:
     cols = [("overshoot_pct", "OS %", "{:8.3f}"), ("settling_time_s", "ts2% s", "{:8.3f}"),
             ("steady_state_error_N", "sse N", "{:9.1e}"), ("ripple_N", "ripple N", "{:9.1e}"),
             ("u_hf_rms_V", "u>50Hz V", "{:9.3f}"), ("u_reversals_per_s", "rev/s", "{:7.0f}")]
-    head = f"{'controller':11s} {'piece':5s} " + " ".join(f"{h:>{len(f.format(0.0))}s}" for _, h, f in cols)
+    head = f"{'controller':13s} {'piece':5s} " + " ".join(f"{h:>{len(f.format(0.0))}s}" for _, h, f in cols)
     lines = [head, "-" * len(head)]
     for (ctrl, label), r in results.items():
         vals = " ".join(f.format(r.metrics[k]) for k, _, f in cols)
-        lines.append(f"{ctrl:11s} {label:5s} {vals}")
+        lines.append(f"{ctrl:13s} {label:5s} {vals}")
     return "\n".join(lines)
 
 
