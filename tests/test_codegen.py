@@ -375,4 +375,4 @@ def test_cli_unwritable_out_exit_2(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert main(["codegen", "--controller", "vss", "--out", str(blocker / "sub")]) == 2
-    assert "not a writable directory" in capsys.readouterr().err
+    assert "is not writable" in capsys.readouterr().err

@@ -3,24 +3,12 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 from gripforce.cli import UsageError, add_scenario_flags, scenario_from_args
+from gripforce.scenario import check_writable_dir
 
 __all__ = ["register"]
-
-
-def _writable_dir(path: str) -> Path:
-    d = Path(path)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        probe = d / ".gripforce-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise UsageError(f"--out {path!r} is not a writable directory: {exc.strerror or exc}") from None
-    return d
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
@@ -30,7 +18,7 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     codegen.check_supported(sc)
     precision = "float" if args.float else "double"
     files = codegen.generate(sc, prefix=args.prefix, precision=precision)
-    out = _writable_dir(args.out)
+    out = check_writable_dir(args.out)
     try:
         for name, text in files.items():
             (out / name).write_text(text, encoding="utf-8")

@@ -4,24 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 from typing import Any
 
 from gripforce.cli import UsageError, _float, add_scenario_flags, print_json, scenario_from_args
+from gripforce.scenario import check_writable_dir
 
 __all__ = ["register"]
-
-
-def _writable_dir(path: str) -> Path:
-    d = Path(path)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        probe = d / ".gripforce-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise UsageError(f"--out {path!r} is not a writable directory: {exc.strerror or exc}") from None
-    return d
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -33,7 +21,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             raise UsageError(f"--force must be a positive finite force [N], got {args.force!r}")
         changes["force_N"] = args.force
     sc = scenario_from_args(args, **changes)
-    out_dir = _writable_dir(args.out) if args.out else None
+    out_dir = check_writable_dir(args.out) if args.out else None
     res = simulate(scenario=sc)
     if out_dir is not None:
         res.save(out_dir)
@@ -57,7 +45,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from gripforce.reproduce import reproduce
 
-    out = _writable_dir(args.out)
+    out = check_writable_dir(args.out)
     paths, table = reproduce(out)
     print(table)
     print()

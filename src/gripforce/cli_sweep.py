@@ -109,7 +109,8 @@ def _warn_outside_box(spec: Any, box: Any) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from gripforce.sweep import check_writable_dir, format_summary, sweep
+    from gripforce.scenario import check_writable_dir
+    from gripforce.sweep import format_summary, sweep
 
     if args.workers is not None and args.scheduler is not None:
         raise UsageError("--workers and --scheduler are exclusive")

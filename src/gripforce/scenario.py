@@ -15,6 +15,7 @@ registered by the modules that own them.
 from __future__ import annotations
 
 import dataclasses
+import os
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Any
 from gripforce.errors import ConfigError
 from gripforce.params import Gripper, Workpiece
 
-__all__ = ["dump_toml", "from_table", "load_tables", "replace_checked"]
+__all__ = ["check_writable_dir", "dump_toml", "from_table", "load_tables", "read_toml", "replace_checked"]
 
 
 def replace_checked(obj: Any, section: str, data: Mapping[str, Any]) -> Any:
@@ -47,6 +48,30 @@ def from_table(cls: type, section: str, data: Mapping[str, Any] | None) -> Any:
     return replace_checked(cls(), section, data if data is not None else {})
 
 
+def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
+    """Parse a TOML file; an unreadable file or bad TOML is a :class:`ConfigError` naming the file."""
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {str(p)!r}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+
+
+def check_writable_dir(path: str | Path) -> Path:
+    """Create ``path`` if needed and check that it is writable; :class:`ConfigError` if not."""
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        probe = d / f".gripforce-write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"output directory {str(path)!r} is not writable: {exc.strerror or exc}") from None
+    return d
+
+
 def load_tables(path: str | Path, allowed: Mapping[str, type]) -> dict[str, Any]:
     """Read a TOML scenario file and build one object per table in ``allowed`` (defaults if absent).
 
@@ -58,12 +83,7 @@ def load_tables(path: str | Path, allowed: Mapping[str, type]) -> dict[str, Any]
         A value of the wrong type or outside its domain (the error names the key).
     """
     p = Path(path)
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read scenario file {str(p)!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+    raw = read_toml(p)
     unknown = sorted(set(raw) - set(allowed))
     if unknown:
         raise ConfigError(

@@ -10,7 +10,6 @@ import dataclasses
 import functools
 import json
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +25,7 @@ from gripforce.errors import ConfigError, ParameterError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import SOFT, Gripper, Params, Workpiece, choice, flag, integer, param
 from gripforce.plant import Plant
-from gripforce.scenario import dump_toml, replace_checked
+from gripforce.scenario import dump_toml, read_toml, replace_checked
 
 __all__ = [
     "ESTIMATOR_CHOICES",
@@ -187,14 +186,7 @@ def check_phases(protocol: Protocol, Ts: float) -> None:
 
 def load_scenario(path: str | Path, base: Scenario | None = None) -> Scenario:
     """Read a scenario TOML file; unknown tables or keys, wrong types and bad values are errors."""
-    p = Path(path)
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read scenario file {str(p)!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
-    return scenario_from_dict(raw, base=base, source=str(p))
+    return scenario_from_dict(read_toml(path), base=base, source=str(path))
 
 
 def _named_section(raw: Mapping[str, Any], key: str, default: str | None, valid: Sequence[str],

@@ -51,6 +51,7 @@ from gripforce import estimators as est
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import KNOWN_BOX, Box, Gripper, Workpiece
+from gripforce.scenario import check_writable_dir, read_toml
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
@@ -482,15 +483,8 @@ def load_sweep_config(path: str | Path) -> dict[str, Any]:
         "workpiece.k_w" = {start = 100, stop = 1e4, count = 5, log = true}   # log defaults to true
         "controller.vss-ao.c" = [10, 20, 40]                                 # or an explicit list
     """
-    import tomllib
-
     p = Path(path)
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read sweep file {str(p)!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+    raw = read_toml(p, "sweep file")
     extra = sorted(set(raw) - {"sweep"})
     if extra or "sweep" not in raw or not isinstance(raw["sweep"], Mapping):
         raise ConfigError(f"{p}: a sweep file holds one [sweep] table (and [sweep.grid]); "
@@ -696,19 +690,6 @@ def identity_diff(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
         if a.get(k, "<absent>") != b.get(k, "<absent>"):
             lines.append(f"{k}: on disk {a.get(k, '<absent>')!r}, now {b.get(k, '<absent>')!r}")
     return lines
-
-
-def check_writable_dir(path: str | Path) -> Path:
-    """Create ``path`` if needed and check that it is writable; :class:`ConfigError` if not."""
-    d = Path(path)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        probe = d / f".gripforce-write-test-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"output directory {str(path)!r} is not writable: {exc.strerror or exc}") from None
-    return d
 
 
 # --------------------------------------------------------------------------------------------- progress

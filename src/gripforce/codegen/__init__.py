@@ -63,6 +63,7 @@ _USED_SIZES = {
     "P_PHY_GRIP": 5, "P_PHY_LO": 3, "P_PHY_HI": 3, "P_PHY_NOM": 3, "P_PHY_FORGET": 1, "P_PHY_INVZ": 1,
     "P_PHY_AF": 25, "P_PHY_G0": 5, "P_PHY_G1": 5, "P_PHY_GC": 5, "P_PHY_AU": 25, "P_PHY_HU": 5, "P_PHY_R": 40,
     "P_CONF0": 1, "P_CONF1": 1, "S_CONF": 1, "S_CONFP": 1, "S_E1LP": 1, "P_E1A": 1, "P_E1OK": 1, "P_E1BAD": 1,
+    "P_CONFL0": 1, "P_CONFL1": 1, "P_PHY_REFRESH": 1, "S_PHY_STALE": 1,
     "C_C": 1, "C_PSI1": 1, "C_PSI2": 1, "C_PSI3": 1, "C_PSI4": 1, "C_PSI5": 1, "C_KF": 1, "C_B1": 1,
     "C_B1FLOOR": 1, "C_K1": 1, "C_K2": 1, "C_KU": 1, "C_KP": 1, "C_KI": 1, "C_TS": 1,
     "CS_ACTIVE": 1, "CS_INT": 1, "CS_V": 1, "CS_S": 1, "CS_UEQ": 1,
@@ -321,13 +322,16 @@ def generate(scenario: Any = None, prefix: str = "gf_", precision: str = "double
     else:
         if ekind == EK.RLS:
             decls, body, regression, helpers = "    real invz, z, p_worst;\n", T.EST_ADAPT_RLS, "", ""
+            after_adapt = ""
         else:
             decls, body, helpers = "    real invz, v;\n", T.EST_ADAPT_PHYSICAL, T.EST_PHYSICAL_HELPERS
-            regression = "    physical_regression(es, y, curv);\n"
+            regression = "    physical_regression(es, y, curv, adapt);\n"
+            after_adapt = T.EST_PHYSICAL_FROZEN_REFRESH
         bank = T.BANK_INCREMENT if single else T.BANK_MIRROR
         est = T.EST_COMMON.replace("LOG10(", "log10f(" if single else "log10(") + helpers
         est += string.Template(T.EST_UPDATE).substitute(
-            adapt_decls=decls, adapt_body=body.lstrip("\n"), regression=regression, bank_update=bank, fabs=fabs)
+            adapt_decls=decls, adapt_body=body.lstrip("\n"), regression=regression, bank_update=bank, fabs=fabs,
+            after_adapt=after_adapt)
     ctrl = string.Template(T.CTRL).substitute(
         ctrl_decls=T.CTRL_DECLS.get(sc.controller, ""),
         ctrl_start=T.CTRL_START_PI if sc.controller == "pi" else T.CTRL_START_SMC,

@@ -162,8 +162,11 @@ static real prediction(const real *es)
 static real confidence(real p_worst)
 {
     real c;
-    if (!(p_worst > 0.0)) {
+    if (!(p_worst > P_CONFL1)) {
         return 1.0;
+    }
+    if (p_worst >= P_CONFL0) {
+        return 0.0;
     }
     c = (P_CONF0 - LOG10(p_worst)) / (P_CONF0 - P_CONF1);
     return pymin(1.0, pymax(0.0, c));
@@ -285,8 +288,8 @@ static void canonical_from_physical(const real *grip, const real *lam, real m_w,
     canonical_closed_form_at(es, o_num, es, o_den, lam, 0, es, o_theta, o_theta + 4);
 }
 
-/* Advance the 5th-order chains and form (z, phi_m, phi_b, phi_k) (spec 4.3). */
-static void physical_regression(real *es, real y, real curv)
+/* Advance the 5th-order chains and, when adapting, form (z, phi_m, phi_b, phi_k) (spec 4.3). */
+static void physical_regression(real *es, real y, real curv, int adapt)
 {
     const int c = S_PHY_CHAIN;
     real yp, up, accf, accu, acc;
@@ -305,6 +308,9 @@ static void physical_regression(real *es, real y, real curv)
             es[c + i] = accf;
             es[c + 5 + i] = accu;
         }
+    }
+    if (!adapt) {
+        return;
     }
     for (r = 0; r < 4; r++) {
         acc = 0.0;
@@ -350,11 +356,23 @@ EST_ADAPT_PHYSICAL = r"""
             v = pymin(pymax(v, P_PHY_LO[i]), P_PHY_HI[i]);
             es[S_WP + i] = v;
         }
-        canonical_from_physical(P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es, S_THETA,
-                                SCR_POLY);
+        /* The canonical theta is refreshed every P_PHY_REFRESH samples, and again when adaptation stops. */
+        es[S_PHY_STALE] += 1.0;
+        if (es[S_PHY_STALE] >= P_PHY_REFRESH) {
+            canonical_from_physical(P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es, S_THETA,
+                                    SCR_POLY);
+            es[S_PHY_STALE] = 0.0;
+        }
         /* m_w is only weakly identifiable (spec 4.3): the confidence follows b_w and k_w. */
         es[S_CONFP] = confidence(pymax(es[S_PHY_P + 4], es[S_PHY_P + 8]));
 """
+
+# Closes the adaptation block of EST_UPDATE for the physical estimator: refresh a stale theta once frozen.
+EST_PHYSICAL_FROZEN_REFRESH = r""" else if (es[S_PHY_STALE] > 0.0) {
+        canonical_from_physical(P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es, S_THETA,
+                                SCR_POLY);
+        es[S_PHY_STALE] = 0.0;
+    }"""
 
 EST_UPDATE = r"""
 /* Take the force sample y [N]; the input held since the last sample is es[S_UPREV]. */
@@ -395,7 +413,7 @@ $regression    zeta_from_bank(es);
 $adapt_body        if (!finite8(es, S_THETA)) {
             es[S_STATUS] = 1.0;
         }
-    }
+    }$after_adapt
     /* A model that cannot predict the force is not trusted however small its covariance. */
     bias = $fabs(es[S_E1LP]);
     cons = pymin(1.0, pymax(0.0, (P_E1BAD - bias) / (P_E1BAD - P_E1OK)));

@@ -115,6 +115,8 @@ class PhysicalConfig(EstimatorConfig):
 
     section: ClassVar[str] = "estimator.physical"
 
+    canonical_refresh_s: float = param(1e-3, "s", doc="period of the canonical-theta refresh while adapting "
+                                       "(at least every sample)")
     lambda_f: float = param(50.0, "1/s", doc="pole of the 5th-order regression filter 1/(s + lambda_f)^5")
     forgetting: float = param(1.0, "1", hi=1.0, hi_open=False, doc="forgetting factor per sample")
     p0: float = param(1e4, "1", doc="initial covariance (scaled coordinates)")
@@ -247,6 +249,8 @@ def _build_cached(name: str, gripper: Gripper, sample_period_s: float, config: E
     ep[K.P_INVD:K.P_INVD + 3] = 1.0 / (lam[0] - lam[1:])
     ep[K.P_CONF0] = math.log10(cfg.confidence_from * Ts / 1e-4)
     ep[K.P_CONF1] = math.log10(cfg.confidence_full * Ts / 1e-4)
+    ep[K.P_CONFL0] = 10.0 ** ep[K.P_CONF0]
+    ep[K.P_CONFL1] = 10.0 ** ep[K.P_CONF1]
     ep[K.P_E1A] = -math.expm1(-Ts / cfg.consistency_tau_s)
     ep[K.P_E1OK] = cfg.consistency_ok_N * Ts / 1e-4
     ep[K.P_E1BAD] = cfg.consistency_bad_N * Ts / 1e-4
@@ -311,6 +315,7 @@ def _build_cached(name: str, gripper: Gripper, sample_period_s: float, config: E
         ep[K.P_PHY_HU:K.P_PHY_HU + 5] = hu
         rmap = _chain_regression_map(g, lf)
         ep[K.P_PHY_R:K.P_PHY_R + 40] = rmap.ravel()
+        ep[K.P_PHY_REFRESH] = max(1, round(cfg.canonical_refresh_s / Ts))
         zf = -np.polymul([g.M, g.B, 0.0], [g.b_s, g.k_s])
         ep[K.P_PHY_INVZ] = 1.0 / excitation_scale(
             lambda s: np.polyval(zf, s) / (s + lf) ** 5 * G(s), _REF_FREQS_HZ, _REF_AMP_V)

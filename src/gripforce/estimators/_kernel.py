@@ -62,8 +62,8 @@ SCR_PHI = S_SCR + 8  # 8: scaled regressor
 SCR_PPHI = S_SCR + 16  # 8: P phi in RLS
 SCR_POLY = S_SCR + 8  # 9: num (4) and den (5) of the canonical map (not live together with SCR_PHI)
 S_RLS_VARTHETA, S_RLS_P, S_RLS_N = _offsets(("vartheta", 8), ("P", 64), start=S_NCOMMON)
-S_PHY_CHAIN, S_PHY_VARTHETA, S_PHY_P, S_PHY_REG, S_PHY_N = _offsets(
-    ("chain", 10), ("vartheta", 3), ("P", 9), ("reg", 4), start=S_NCOMMON)
+S_PHY_CHAIN, S_PHY_VARTHETA, S_PHY_P, S_PHY_REG, S_PHY_STALE, S_PHY_N = _offsets(
+    ("chain", 10), ("vartheta", 3), ("P", 9), ("reg", 4), ("stale", 1), start=S_NCOMMON)
 
 # --- configuration layout (ep) ---------------------------------------------------------------------------
 (P_LAM,  # 4: lambda1..4 [1/s]
@@ -78,10 +78,12 @@ S_PHY_CHAIN, S_PHY_VARTHETA, S_PHY_P, S_PHY_REG, S_PHY_N = _offsets(
  P_INVD,  # 3: 1/(lambda1 - lambda_i), i = 2..4
  P_CONF0,  # log10 of the covariance entry at which the confidence starts to rise from 0
  P_CONF1,  # log10 of the covariance entry at which the confidence reaches 1
+ P_CONFL0, P_CONFL1,  # the same two thresholds, linear
  P_E1A,  # 1 - exp(-Ts/tau): low-pass of e1 for the consistency check
  P_E1OK, P_E1BAD,  # observer-error bias [N] below which the model is consistent, above which it is not
  P_NCOMMON) = _offsets(("lam", 4), ("phi", 4), ("g0", 4), ("g1", 4), ("gc", 4), ("h", 4), ("thnom", 8),
-                       ("b1floor", 1), ("hfgain", 1), ("ts", 1), ("invd", 3), ("conf0", 1), ("conf1", 1), ("e1a", 1),
+                       ("b1floor", 1), ("hfgain", 1), ("ts", 1), ("invd", 3), ("conf0", 1), ("conf1", 1), ("confl0", 1),
+                       ("confl1", 1), ("e1a", 1),
                        ("e1ok", 1), ("e1bad", 1))
 P_GAMMA, P_DEADZONE, P_SIGMA, P_PAPER_N = _offsets(("gamma", 8), ("deadzone", 1), ("sigma", 1), start=P_NCOMMON)
 P_RLS_FORGET, P_RLS_PMAX, P_RLS_PMIN, P_RLS_P0, P_RLS_INVZ, P_RLS_N = _offsets(
@@ -94,9 +96,10 @@ P_RLS_FORGET, P_RLS_PMAX, P_RLS_PMIN, P_RLS_P0, P_RLS_INVZ, P_RLS_N = _offsets(
  P_PHY_AF, P_PHY_G0, P_PHY_G1, P_PHY_GC,  # force chain: 5x5 transition, hold weights (5 each)
  P_PHY_AU, P_PHY_HU,  # input chain: 5x5 transition, ZOH weights
  P_PHY_R,  # 40: 4x10 map from chain states to (z, phi_m, phi_b, phi_k)
+ P_PHY_REFRESH,  # samples between refreshes of the canonical theta from (m_w, b_w, k_w) while adapting
  P_PHY_N) = _offsets(("grip", 5), ("lo", 3), ("hi", 3), ("nom", 3), ("forget", 1), ("p0", 1), ("invz", 1),
                      ("af", 25), ("g0", 5), ("g1", 5), ("gc", 5), ("au", 25), ("hu", 5), ("r", 40),
-                     start=P_NCOMMON)
+                     ("refresh", 1), start=P_NCOMMON)
 
 
 @numba.njit(cache=True, inline="always")
@@ -199,8 +202,12 @@ def _prediction(ep: np.ndarray, es: np.ndarray) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def _physical_regression(ep: np.ndarray, es: np.ndarray, y: float, curv: float) -> None:
-    """Advance the 5th-order chains and form ``(z, phi_m, phi_b, phi_k)`` (spec §4.3)."""
+def _physical_regression(ep: np.ndarray, es: np.ndarray, y: float, curv: float, adapt: bool) -> None:
+    """Advance the 5th-order chains and, when adapting, form ``(z, phi_m, phi_b, phi_k)`` (spec §4.3).
+
+    The chains always run, so that adaptation can resume at any sample; the regression is only formed when
+    it is used.
+    """
     c = S_PHY_CHAIN
     if es[S_NSAMP] > 0.0:
         yp = es[S_YPREV]
@@ -215,6 +222,8 @@ def _physical_regression(ep: np.ndarray, es: np.ndarray, y: float, curv: float) 
                 accu += ep[P_PHY_AU + 5 * i + j] * es[c + 5 + j]
             es[c + i] = accf
             es[c + 5 + i] = accu
+    if not adapt:
+        return
     for r in range(4):
         acc = 0.0
         for j in range(10):
@@ -225,8 +234,10 @@ def _physical_regression(ep: np.ndarray, es: np.ndarray, y: float, curv: float) 
 @numba.njit(cache=True, inline="always")
 def _confidence(ep: np.ndarray, p_worst: float) -> float:
     """0 while the worst scaled variance is above 10^conf0, 1 below 10^conf1, log-linear between."""
-    if not p_worst > 0.0:
+    if not p_worst > ep[P_CONFL1]:
         return 1.0
+    if p_worst >= ep[P_CONFL0]:
+        return 0.0
     c = (ep[P_CONF0] - math.log10(p_worst)) / (ep[P_CONF0] - ep[P_CONF1])
     return min(1.0, max(0.0, c))
 
@@ -271,7 +282,7 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
         for i in range(3):
             es[S_EPS + i] *= ep[P_PHI + 1 + i]
     if kind == PHYSICAL:
-        _physical_regression(ep, es, y, curv)
+        _physical_regression(ep, es, y, curv, adapt)
     _zeta(ep, es)
     # Observer (13): xhat1 integrated exactly while thetahat is held between samples.
     q_new = _prediction(ep, es)
@@ -326,12 +337,22 @@ def est_update(kind: int, ep: np.ndarray, es: np.ndarray, y: float, adapt: bool)
                 # Projection onto the known box: clip the value used, never the RLS state.
                 v = min(max(v, ep[P_PHY_LO + i]), ep[P_PHY_HI + i])
                 es[S_WP + i] = v
-            canonical_from_physical(ep, P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es, S_THETA,
-                                    SCR_POLY)
+            # The canonical theta is refreshed every P_PHY_REFRESH samples (1 ms) rather than every sample:
+            # it moves slowly, and the map costs as much as the regression. It is refreshed again as soon
+            # as adaptation stops (below), so a frozen estimate is always exact.
+            es[S_PHY_STALE] += 1.0
+            if es[S_PHY_STALE] >= ep[P_PHY_REFRESH]:
+                canonical_from_physical(ep, P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es,
+                                        S_THETA, SCR_POLY)
+                es[S_PHY_STALE] = 0.0
             # m_w is only weakly identifiable (spec §4.3): the confidence follows b_w and k_w.
             es[S_CONFP] = _confidence(ep, max(es[S_PHY_P + 4], es[S_PHY_P + 8]))
         if not _finite8(es, S_THETA):
             es[S_STATUS] = 1.0
+    elif kind == PHYSICAL and es[S_PHY_STALE] > 0.0:
+        canonical_from_physical(ep, P_PHY_GRIP, P_LAM + 1, es[S_WP], es[S_WP + 1], es[S_WP + 2], es, S_THETA,
+                                SCR_POLY)
+        es[S_PHY_STALE] = 0.0
         # thetahat jumps: xhat1 is continuous, so the observer's deviation from the new prediction jumps.
     if kind != PAPER:
         # A model that cannot predict the force (an estimate pinned at the box, a wrong gripper model) is not
