@@ -204,12 +204,22 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
         mean += x[j]
     mean /= n
 
+    # Twiddle table by rotation, re-anchored on exact values every 64 entries: 3 % of the trigonometric
+    # calls, and a rounding error of about 64 eps.
     cos_t = np.empty(n)
     sin_t = np.empty(n)
+    cr = math.cos(2.0 * math.pi / n)
+    sr = math.sin(2.0 * math.pi / n)
+    c = 1.0
+    sn = 0.0
     for m in range(n):
-        a = 2.0 * math.pi * m / n
-        cos_t[m] = math.cos(a)
-        sin_t[m] = math.sin(a)
+        if m % 64 == 0:
+            a = 2.0 * math.pi * m / n
+            c = math.cos(a)
+            sn = math.sin(a)
+        cos_t[m] = c
+        sin_t[m] = sn
+        c, sn = c * cr - sn * sr, sn * cr + c * sr
 
     if nhigh <= klow:
         e = 0.0
