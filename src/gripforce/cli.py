@@ -19,6 +19,7 @@ import numpy as np
 
 from gripforce import __version__
 from gripforce.errors import ConfigError, ParameterError, UsageError
+from gripforce.scenario import json_safe
 
 __all__ = ["main"]
 
@@ -60,21 +61,8 @@ def _fmt_complex(z: complex) -> str:
     return f"{z.real:.6g} {'+' if z.imag >= 0 else '-'} {abs(z.imag):.6g}j"
 
 
-def _finite_json(obj: Any) -> Any:
-    """Replace non-finite floats by None so that the output is strict JSON."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite_json(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return _finite_json(obj.item())
-    return obj
-
-
 def print_json(obj: Any) -> None:
-    print(json.dumps(_finite_json(obj), allow_nan=False))
+    print(json.dumps(json_safe(obj), allow_nan=False))
 
 
 # --------------------------------------------------------------------------------------------- plant

@@ -15,16 +15,20 @@ registered by the modules that own them.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from gripforce.errors import ConfigError
 from gripforce.params import Gripper, Workpiece
 
-__all__ = ["check_writable_dir", "dump_toml", "from_table", "load_tables", "read_toml", "replace_checked"]
+__all__ = ["check_writable_dir", "dump_toml", "from_table", "json_safe", "load_tables", "read_toml",
+           "replace_checked"]
 
 
 def replace_checked(obj: Any, section: str, data: Mapping[str, Any]) -> Any:
@@ -57,6 +61,19 @@ def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
         raise ConfigError(f"cannot read {what} {str(p)!r}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with non-finite floats replaced by None (strict JSON) and NumPy scalars made Python ones."""
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
 
 
 def check_writable_dir(path: str | Path) -> Path:

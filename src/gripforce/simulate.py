@@ -25,7 +25,7 @@ from gripforce.errors import ConfigError, ParameterError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import SOFT, Gripper, Params, Workpiece, choice, flag, integer, param
 from gripforce.plant import Plant
-from gripforce.scenario import dump_toml, read_toml, replace_checked
+from gripforce.scenario import dump_toml, json_safe, read_toml, replace_checked
 
 __all__ = [
     "ESTIMATOR_CHOICES",
@@ -401,22 +401,12 @@ class SimulationResult:
             pq.write_table(table, p)
             written.append(p)
         p = d / "metrics.json"
-        p.write_text(json.dumps({**_json_safe(self.summary()), **meta}, indent=2, allow_nan=False) + "\n")
+        p.write_text(json.dumps({**json_safe(self.summary()), **meta}, indent=2, allow_nan=False) + "\n")
         written.append(p)
         p = d / "scenario.toml"
         p.write_text(self.scenario.to_toml(header=f"gripforce {_version()} scenario"))
         written.append(p)
         return written
-
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
 
 
 @dataclass
