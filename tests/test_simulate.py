@@ -274,3 +274,17 @@ def test_cli_simulate_json_keys() -> None:
     assert obj["k_w"] == pytest.approx(777.0, rel=1e-3)
     assert obj["b_w"] == pytest.approx(555.0, rel=1e-3)
     assert obj["overshoot_pct"] < 0.1
+
+
+def test_cli_protocol_flags() -> None:
+    """Reference shape, phase durations and adaptation are configurable on the command line."""
+    out = _run_cli("simulate", "--json", "--controller", "vss-ao-online", "--identification-s", "0",
+                   "--force-phase-s", "0.5", "--keep-adapting", "--reference", "ramp", "--ramp-s", "0.2")
+    assert out.returncode == 0, out.stderr
+    obj = json.loads(out.stdout)
+    assert obj["termination"] == "completed"
+    assert obj["overshoot_pct"] < 1.0
+    bad = _run_cli("simulate", "--force-phase-s", "0.00015")
+    assert bad.returncode == 2 and "whole multiple" in bad.stderr
+    bad = _run_cli("simulate", "--reference", "sine")
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr

@@ -20,6 +20,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if not (math.isfinite(args.force) and args.force > 0):
             raise UsageError(f"--force must be a positive finite force [N], got {args.force!r}")
         changes["force_N"] = args.force
+    for flag, key in (("reference", "reference"), ("ramp_s", "ramp_s"), ("hold_s", "hold_s"),
+                      ("identification_s", "identification_s"), ("force_phase_s", "force_phase_s")):
+        if getattr(args, flag) is not None:
+            changes[key] = getattr(args, flag)
+    if args.keep_adapting:
+        changes["adapt_during_force"] = True
     sc = scenario_from_args(args, **changes)
     out_dir = check_writable_dir(args.out) if args.out else None
     res = simulate(scenario=sc)
@@ -58,6 +64,14 @@ def register(sub: Any) -> None:
     p = sub.add_parser("simulate", help="simulate one closed-loop experiment and report its metrics")
     add_scenario_flags(p)
     p.add_argument("--force", type=_float, metavar="N", help="reference force level [N]")
+    p.add_argument("--reference", choices=("step", "ramp", "trapezoid"), help="shape of the force reference")
+    p.add_argument("--ramp-s", type=_float, metavar="S", help="rise time of the ramp and trapezoid [s]")
+    p.add_argument("--hold-s", type=_float, metavar="S", help="plateau of the trapezoid [s]")
+    p.add_argument("--identification-s", type=_float, metavar="S",
+                   help="open-loop identification phase [s] (0: grasp from t = 0)")
+    p.add_argument("--force-phase-s", type=_float, metavar="S", help="closed-loop force phase [s]")
+    p.add_argument("--keep-adapting", action="store_true",
+                   help="keep the estimator adapting in the force phase (default: estimates frozen)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write trace (CSV, Parquet), metrics.json and scenario.toml")
     p.add_argument("--plot", metavar="FILE.png", help="plot force and input to this file")

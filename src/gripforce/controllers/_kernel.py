@@ -103,9 +103,11 @@ def _online_step(cp: np.ndarray, cs: np.ndarray, es: np.ndarray, y: float, yd: f
         if b1 <= 0.0:
             b1 = max(es[S_THETA + 4], cp[C_B1FLOOR])
         yr = cs[CS_YR]
-        # Next model force (exact for a constant y_d over the period) and the slope it must have then.
-        yr1 = yd + (yr - yd) * cp[C_ECT]
-        dyr1 = c * (yd - yr1) + yd_dot
+        # Next model force and the slope it must have then: the model error y_d - y_r decays as exp(-c t)
+        # while y_d moves on with its slope (exact for steps and ramps).
+        yd1 = yd + yd_dot * Ts
+        yr1 = yd1 + (yr - yd) * cp[C_ECT]
+        dyr1 = c * (yd1 - yr1) + yd_dot
         # The canonical form at the end of the period, dy/dt = a1 y + sum(a_i v_i + b_i w_i) + b1 u with the
         # held u = u_ff, is solved for u_ff: implicit in u_ff, so the inverted zero dynamics (down to
         # -1e4 rad/s) stay stable at any period; the model states are a_i v_i + b_i w_i for whatever the
