@@ -318,6 +318,32 @@ _run_case_rls = _specialise(RLS)
 _run_case_physical = _specialise(PHYSICAL)
 
 
+def specialised_case_kernel(est_kind: int, ctrl_kind: int, ep: np.ndarray, cp: np.ndarray):
+    """A one-case time loop with the estimator and controller configuration baked in as constants.
+
+    This is what the C generator does for a controller board: numba freezes the closure's arrays into the
+    compiled code, so the parameters fold into the instructions instead of being reloaded every step. It
+    computes the same numbers as :func:`run_case` (no fast-math), but it is compiled for one configuration,
+    which takes seconds and is not cached. Use it for long single-configuration runs, not for batches. The
+    returned function takes ``(Ad, Bd, C, es, cs, mode, u_ol, shape, shape_dot, adapt, force_N, noise_std,
+    quant, delay, seed, u_max, Ts, force_limit, sat_steps, k_m0, record, trace, metrics_out, est_out)``, the
+    arguments of :func:`run_case` less the kinds and the two parameter vectors.
+    """
+    ep_c = np.ascontiguousarray(ep, dtype=np.float64).copy()
+    cp_c = np.ascontiguousarray(cp, dtype=np.float64).copy()
+    ek = int(est_kind)
+    ck = int(ctrl_kind)
+
+    @numba.njit(nogil=True)
+    def kernel(Ad, Bd, C, es, cs, mode, u_ol, shape, shape_dot, adapt, force_N, noise_std, quant, delay,
+               seed, u_max, Ts, force_limit, sat_steps, k_m0, record, trace, metrics_out, est_out):
+        return _run_case_body(Ad, Bd, C, ek, ep_c, es, ck, cp_c, cs, mode, u_ol, shape, shape_dot, adapt, force_N,
+                              noise_std, quant, delay, seed, u_max, Ts, force_limit, sat_steps, k_m0, record, trace,
+                              metrics_out, est_out)
+
+    return kernel
+
+
 @numba.njit(cache=True)
 def run_case(
     Ad: np.ndarray,
