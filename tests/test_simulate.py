@@ -311,3 +311,33 @@ def test_specialised_kernel_computes_the_same_numbers() -> None:
     assert (term, steps) == (0, pa.n)
     np.testing.assert_array_equal(trace[:, 2], ref.signals["u_V"])
     np.testing.assert_array_equal(metrics, np.array(list(ref.metrics.values())))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--plot", "/nonexistent-dir/f.png"], "does not exist"),
+    (["--plot", "f.txt"], "unknown image format"),
+    (["--ts", "1e-8"], "simulation.sample_period_s"),
+])
+def test_cli_more_bad_input(args: list[str], needle: str) -> None:
+    out = _run_cli("simulate", *args)
+    assert out.returncode == 2 and needle in out.stderr and "Traceback" not in out.stderr
+
+
+def test_non_utf8_config_is_a_clear_error(tmp_path) -> None:
+    p = tmp_path / "b.toml"
+    p.write_bytes(b"\xff\xfe")
+    out = _run_cli("simulate", "--config", str(p))
+    assert out.returncode == 2 and "not UTF-8" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_scenario_rejects_wrong_types() -> None:
+    with pytest.raises(ConfigError, match=r"Scenario\.workpiece must be a Workpiece"):
+        simulate(workpiece="hard")
+    with pytest.raises(ConfigError, match=r"Scenario\.gripper must be a Gripper"):
+        Scenario(gripper=HARD)
+
+
+def test_trapezoid_metrics_refer_to_where_the_reference_ends() -> None:
+    """A trapezoid returns to the start force: the steady-state error is measured against that."""
+    res = simulate(scenario=Scenario(protocol=Protocol(reference="trapezoid")))
+    assert abs(res.metrics["steady_state_error_N"]) < 1e-3

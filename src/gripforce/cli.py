@@ -102,6 +102,20 @@ def _cmd_plant(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_plot_path(path: str | None) -> None:
+    """Fail before a long run if ``--plot`` cannot be written: missing directory or unknown image format."""
+    if path is None:
+        return
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.parent.is_dir():
+        raise UsageError(f"--plot {path!r}: directory {str(p.parent)!r} does not exist")
+    formats = {".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp"}
+    if p.suffix.lower() not in formats:
+        raise UsageError(f"--plot {path!r}: unknown image format; use one of {', '.join(sorted(formats))}")
+
+
 # ------------------------------------------------------------------------------------------ scenario
 def positive_float(text: str) -> float:
     v = _float(text)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from gripforce.cli import UsageError, _float, add_scenario_flags, print_json, scenario_from_args
+from gripforce.cli import UsageError, _float, add_scenario_flags, check_plot_path, print_json, scenario_from_args
 
 __all__ = ["register"]
 
@@ -35,6 +35,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from gripforce.estimators import ESTIMATORS
     from gripforce.identify import identify
 
+    check_plot_path(args.plot)
     for flag, value in (("--duration", args.duration), ("--ts", args.ts), ("--noise-std", args.noise_std)):
         if value is not None and not math.isfinite(value):
             raise UsageError(f"{flag} must be a finite number, got {value!r}")

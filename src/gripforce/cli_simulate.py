@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from gripforce.cli import UsageError, _float, add_scenario_flags, print_json, scenario_from_args
+from gripforce.cli import UsageError, _float, add_scenario_flags, check_plot_path, print_json, scenario_from_args
 from gripforce.scenario import check_writable_dir
 
 __all__ = ["register"]
@@ -26,6 +26,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             changes[key] = getattr(args, flag)
     if args.keep_adapting:
         changes["adapt_during_force"] = True
+    check_plot_path(args.plot)
     sc = scenario_from_args(args, **changes)
     out_dir = check_writable_dir(args.out) if args.out else None
     res = simulate(scenario=sc)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -126,6 +127,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out = check_writable_dir(args.out)
     thresholds = {metric: getattr(args, dest) for dest, metric, _, _ in _THRESHOLDS
                   if getattr(args, dest) is not None}
+    for metric, v in thresholds.items():
+        if not (math.isfinite(v) and v >= 0):
+            raise UsageError(f"threshold for {metric} must be a finite number >= 0, got {v!r}")
     progress = (not args.quiet) and sys.stderr.isatty()
     if not args.quiet:
         print(f"gripforce sweep: {spec.n_cases} cases ({', '.join(f'{c} {n}' for c, n in spec.block_sizes().items())})"

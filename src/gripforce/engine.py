@@ -223,10 +223,12 @@ def _run_case_body(
             for j in range(trace.shape[1]):
                 trace[kk, j] = math.nan
     if term == COMPLETED and n_m > 0:
+        # The metrics refer to where the reference ends: the step level, or for a trapezoid the start force.
+        ref_final = force_N if shape[n - 1] == 1.0 else y_start + (force_N - y_start) * shape[n - 1]
         force_metrics_into(
             y_win[:n_m],
             u_win[:n_m],
-            force_N,
+            ref_final,
             y_win[0],
             Ts,
             METRIC_OPTIONS[0],

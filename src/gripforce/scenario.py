@@ -61,6 +61,8 @@ def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
         raise ConfigError(f"cannot read {what} {str(p)!r}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not UTF-8 text, so not a TOML file") from None
 
 
 def json_safe(obj: Any) -> Any:

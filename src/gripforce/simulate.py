@@ -83,7 +83,8 @@ class SimulationConfig(Params):
 
     section: ClassVar[str] = "simulation"
 
-    sample_period_s: float = param(1e-4, "s", doc="controller and observer sample period Ts")
+    sample_period_s: float = param(1e-4, "s", lo=1e-6, lo_open=False,
+                                   doc="controller and observer sample period Ts (at least 1 us: memory)")
     u_max_V: float = param(24.0, "V", doc="command saturation")
     force_limit_N: float = param(1e3, "N", doc="a case ends as force_limit above this true force")
     saturation_limit_s: float = param(0.2, "s", doc="a case ends as saturated after this long at the limit")
@@ -110,6 +111,17 @@ class Scenario:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
+        for name, typ in (("gripper", Gripper), ("workpiece", Workpiece), ("protocol", Protocol), ("sensor", Sensor),
+                          ("simulation", SimulationConfig)):
+            if not isinstance(getattr(self, name), typ):
+                raise ConfigError(f"Scenario.{name} must be a {typ.__name__}, got {type(getattr(self, name)).__name__}")
+        if self.model_gripper is not None and not isinstance(self.model_gripper, Gripper):
+            raise ConfigError(f"Scenario.model_gripper must be a Gripper or None, got "
+                              f"{type(self.model_gripper).__name__}")
+        for name in ("controller", "estimator"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, str):
+                raise ConfigError(f"Scenario.{name} must be a name (str), got {type(value).__name__}")
         cls = ctl.config_type(self.controller)
         if self.controller_config is None:
             object.__setattr__(self, "controller_config", cls())
@@ -379,7 +391,14 @@ class SimulationResult:
 
     def save(self, out_dir: str | Path, formats: Sequence[str] = ("csv", "parquet")) -> list[Path]:
         """Write the trace (CSV and/or Parquet), ``metrics.json`` and ``scenario.toml`` into ``out_dir``."""
-        d = Path(out_dir)
+        try:
+            return self._save(Path(out_dir), formats)
+        except OSError as exc:
+            raise ConfigError(f"cannot write results into {str(out_dir)!r}: {exc.strerror or exc} "
+                              f"({exc.filename})") from None
+
+    def _save(self, out_dir: Path, formats: Sequence[str]) -> list[Path]:
+        d = out_dir
         d.mkdir(parents=True, exist_ok=True)
         written = []
         df = self.to_dataframe()
@@ -544,6 +563,8 @@ def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None 
     **changes
         Scenario fields to replace, e.g. ``workpiece=HARD, controller="vss"``.
     """
+    if scenario is not None and not isinstance(scenario, Scenario):
+        raise ConfigError(f"simulate(scenario=...) must be a Scenario, got {type(scenario).__name__}")
     sc = (scenario or Scenario()).replace(**changes) if changes else (scenario or Scenario())
     batch = simulate_batch([sc], n_traces=1, excitation=excitation)
     Ts = sc.sample_period_s

@@ -209,6 +209,12 @@ def build_estimator(
     """Build the configuration vector and initial state of estimator ``name`` for a gripper and a period."""
     if isinstance(sample_period_s, bool) or not isinstance(sample_period_s, (int, float)):
         raise ParameterError("sample_period_s", sample_period_s, "(0, inf) s")
+    if not isinstance(name, str):
+        raise ConfigError(f"estimator name must be a str, got {type(name).__name__}")
+    if gripper is not None and not isinstance(gripper, Gripper):
+        raise ConfigError(f"gripper must be a gripforce.params.Gripper, got {type(gripper).__name__}")
+    if config is not None and not isinstance(config, EstimatorConfig):
+        raise ConfigError(f"config must be an EstimatorConfig, got {type(config).__name__}")
     spec = _build_cached(name, gripper if gripper is not None else Gripper(), float(sample_period_s), config)
     # The cache shares one spec: hand out copies of its arrays.
     return dataclasses.replace(spec, params=spec.params.copy(), state0=spec.state0.copy())
@@ -240,6 +246,13 @@ def _build_cached(name: str, gripper: Gripper, sample_period_s: float, config: E
         ep[K.P_GC + j] = gc[0]
         ep[K.P_H + j] = zoh(np.array([[-lj]]), np.array([1.0]), Ts)[1][0]
     nominal = NOMINAL_WORKPIECE
+    if isinstance(cfg, PhysicalConfig):
+        # The initial estimate and scaling point: the centre (geometric where it can be) of the configured box.
+        def centre(lo: float, hi: float) -> float:
+            return math.sqrt(lo * hi) if lo > 0 else 0.5 * (lo + hi)
+
+        nominal = Workpiece(m_w=min(max(NOMINAL_WORKPIECE.m_w, cfg.m_w_min), cfg.m_w_max),
+                            k_w=centre(cfg.k_w_min, cfg.k_w_max), b_w=centre(cfg.b_w_min, cfg.b_w_max))
     a_nom, b_nom = canonical_from_workpiece(g, nominal, cfg.lambdas)
     th_nom = np.concatenate([a_nom, b_nom])
     ep[K.P_THNOM:K.P_THNOM + 8] = th_nom
