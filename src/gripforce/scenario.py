@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from gripforce.errors import ConfigError
+from gripforce.errors import ConfigError, ParameterError
 from gripforce.params import Gripper, Workpiece
 
 __all__ = ["check_writable_dir", "dump_toml", "from_table", "json_safe", "load_tables", "read_toml",
@@ -45,6 +45,12 @@ def replace_checked(obj: Any, section: str, data: Mapping[str, Any]) -> Any:
         return dataclasses.replace(obj, **dict(data))
     except TypeError as exc:  # a value the dataclass cannot take at all
         raise ConfigError(f"[{section}]: {exc}") from None
+    except ParameterError as exc:
+        # The same class can fill another table (a [model_gripper] is a Gripper): name the table it came from.
+        own = getattr(obj, "section", section)
+        if own != section and exc.field.startswith(own + "."):
+            raise ParameterError(section + exc.field[len(own):], exc.value, exc.domain, exc.reason) from None
+        raise
 
 
 def from_table(cls: type, section: str, data: Mapping[str, Any] | None) -> Any:
