@@ -69,12 +69,11 @@ def print_json(obj: Any) -> None:
 def _cmd_plant(args: argparse.Namespace) -> int:
     from gripforce.canonical import DEFAULT_LAMBDAS, canonical_from_tf, check_lambdas
     from gripforce.plant import Plant
-    from gripforce.scenario import BASE_TABLES, load_tables, replace_checked
 
-    tables = load_tables(args.config, BASE_TABLES) if args.config else {k: v() for k, v in BASE_TABLES.items()}
-    workpiece = replace_checked(tables["workpiece"], "workpiece", _workpiece_overrides(args))
+    # The same scenario files as every other command (a simulate --out scenario.toml works here too).
+    sc = scenario_from_args(args)
     lam = check_lambdas(args.lambdas if args.lambdas is not None else DEFAULT_LAMBDAS)
-    plant = Plant(gripper=tables["gripper"], workpiece=workpiece)
+    plant = Plant(gripper=sc.gripper, workpiece=sc.workpiece)
     a, b = canonical_from_tf(*plant.tf, lam)
     out = plant.summary()
     out["canonical"] = {"lambda": lam.tolist(), "a": a.tolist(), "b": b.tolist()}

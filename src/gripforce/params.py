@@ -134,23 +134,6 @@ class Params:
     def to_dict(self) -> dict[str, float]:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
-    @classmethod
-    def describe_fields(cls) -> list[tuple[str, str, str, str]]:
-        """``(name, unit, domain, doc)`` for each field, for help texts and docs."""
-        out = []
-        for f in dataclasses.fields(cls):
-            m = f.metadata
-            if m.get("kind") == "bool":
-                dom = "true or false"
-            elif m.get("kind") == "int":
-                dom = f"integer in [{m['lo']}, {m['hi']}]"
-            elif m.get("kind") == "choice":
-                dom = " | ".join(m["choices"])
-            else:
-                dom = _domain_text(m)
-            out.append((f.name, m.get("unit", ""), dom, m.get("doc", "")))
-        return out
-
 
 @dataclass(frozen=True, kw_only=True)
 class Gripper(Params):

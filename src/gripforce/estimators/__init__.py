@@ -139,14 +139,6 @@ class PhysicalConfig(EstimatorConfig):
 CONFIG_TYPES: dict[str, type[EstimatorConfig]] = {"paper": PaperConfig, "rls": RLSConfig, "physical": PhysicalConfig}
 
 
-def config_for(name: str, **overrides: Any) -> EstimatorConfig:
-    """Default configuration of estimator ``name``, with keyword overrides."""
-    cls = CONFIG_TYPES.get(name)
-    if cls is None:
-        raise ConfigError(f"unknown estimator {name!r}; valid estimators: {', '.join(ESTIMATORS)}")
-    return dataclasses.replace(cls(), **overrides)
-
-
 def excitation_scale(transfer: Any, sample_freqs_Hz: np.ndarray, amplitude_V: float) -> float:
     """RMS of ``transfer(s) u`` for a multisine of the given frequencies and amplitude per sine."""
     s = 2j * np.pi * np.asarray(sample_freqs_Hz)
