@@ -156,7 +156,8 @@ def main() -> None:
         return
     sizes = [int(s) for s in args.sizes.split(",")]
     with tempfile.TemporaryDirectory() as d:
-        _run(4, os.path.join(d, "warm"))  # compile / load the numba cache
+        _run(4, os.path.join(d, "warm"))  # compile / load the numba cache: the parallel loop (one chunk) ...
+        _run(8, os.path.join(d, "warm-chunks"), chunk_size=2)  # ... and the serial kernel (a chunk per thread)
         rows = [_run(n, os.path.join(d, f"in-{n}")) for n in sizes]
         print("in-process (numba prange over cases, all cores):")
         _print_rows("in-process", rows)

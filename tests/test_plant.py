@@ -9,12 +9,13 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.signal
 from scipy.integrate import solve_ivp
 
 from gripforce.errors import ParameterError
 from gripforce.params import HARD, SOFT, Gripper, Workpiece
-from gripforce.plant import Plant, hold_weights, zoh, zoh_foh
+from gripforce.plant import Plant, expm, hold_weights, zoh, zoh_foh
 
 SEEDS = range(8)
 # Complex test points for frequency responses: on the imaginary axis from 0.1 to 1e5 rad/s, plus a few
@@ -247,6 +248,51 @@ def _integrate(A, B, x0, u_of_t, Ts):
     sol = solve_ivp(lambda t, x: A @ x + B * u_of_t(t), (0.0, Ts), x0, method="DOP853", rtol=1e-12, atol=1e-14)
     assert sol.success
     return sol.y[:, -1]
+
+
+# ------------------------------------------------------------------------------------------ expm
+def test_expm_closed_forms():
+    # exp(0) = I; exp(diag(a)) = diag(exp(a)); exp([[0, 1], [0, 0]]) = [[1, 1], [0, 1]] (nilpotent);
+    # exp([[0, -w], [w, 0]]) = rotation by w; exp([[a, 1], [0, a]]) = e^a [[1, 1], [0, 1]] (Jordan block).
+    np.testing.assert_array_equal(expm(np.zeros((3, 3))), np.eye(3))
+    a = np.array([-40.0, -3.0, 0.5, 2.0])
+    # e^-40 after 4 squarings: a relative error of a few ulp per squaring
+    np.testing.assert_allclose(expm(np.diag(a)), np.diag(np.exp(a)), rtol=2e-14, atol=0)
+    np.testing.assert_allclose(expm(np.array([[0.0, 1.0], [0.0, 0.0]])), [[1.0, 1.0], [0.0, 1.0]], rtol=1e-15)
+    for w in (0.3, 2.0, 25.0):
+        R = expm(np.array([[0.0, -w], [w, 0.0]]))
+        np.testing.assert_allclose(R, [[np.cos(w), -np.sin(w)], [np.sin(w), np.cos(w)]], rtol=0, atol=1e-13)
+    for aa in (-30.0, -1.0, 4.0):
+        jordan = np.exp(aa) * np.array([[1.0, 1.0], [0.0, 1.0]])
+        np.testing.assert_allclose(expm(np.array([[aa, 1.0], [0.0, aa]])), jordan, rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_expm_vs_scipy_on_plant_matrices(make_case, seed):
+    # The augmented ZOH matrix [[A Ts, B Ts], [0, 0]] of random plants, Ts from 1 us to 10 ms: far from normal
+    # (||A Ts|| up to ~1e4), the case the scaling from ||M^k||^(1/k) is there for.
+    g, w = make_case(seed)
+    p = Plant(gripper=g, workpiece=w)
+    for Ts in (1e-6, 1e-4, 1e-3, 1e-2):
+        big = np.zeros((5, 5))
+        big[:4, :4] = p.A * Ts
+        big[:4, 4] = p.B * Ts
+        want = scipy.linalg.expm(big)
+        got = expm(big)
+        assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want)), Ts
+
+
+def test_expm_vs_scipy_random_and_bad_input():
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        n = int(rng.integers(1, 8))
+        M = rng.standard_normal((n, n)) * 10 ** rng.uniform(-3, 1)
+        want = scipy.linalg.expm(M)
+        assert np.max(np.abs(expm(M) - want)) <= 1e-12 * np.max(np.abs(want))
+    with pytest.raises(ValueError, match="square"):
+        expm(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        expm(np.array([[np.nan]]))
 
 
 @pytest.mark.parametrize("Ts", [1e-4, 1e-3])

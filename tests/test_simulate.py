@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -180,6 +181,31 @@ def test_divergent_case_does_not_stop_the_batch() -> None:
     assert res.termination_names() == ["completed", "force_limit", "completed"]
     assert np.isnan(res.metrics[1, 0]) and np.isfinite(res.metrics[0, 0])
     np.testing.assert_array_equal(res.metrics[0], res.metrics[2])
+
+
+def test_serial_and_parallel_kernels_and_threads_agree() -> None:
+    """parallel=False (the calling thread), the parallel loop, and two threads at once give the same bits.
+
+    The batch mixes sensor delays (the ring buffer), noise (the generator state) and traces, the arrays the
+    time loop uses through borrowed views.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    wps = [SOFT, HARD, dataclasses.replace(SOFT, k_w=2500.0), dataclasses.replace(HARD, b_w=700.0)] * 2
+    scs = [Scenario(controller="vss-ao", workpiece=wp,
+                    sensor=Sensor(noise_std_N=0.01 * (i % 3), quantization_N=0.002 * (i % 2), delay_samples=i % 3,
+                                  seed=3))
+           for i, wp in enumerate(wps)]
+    par = simulate_batch(scs, n_traces=3)
+    ser = simulate_batch(scs, n_traces=3, parallel=False)
+    with ThreadPoolExecutor(2) as ex:
+        threaded = list(ex.map(lambda _: simulate_batch(scs, n_traces=3, parallel=False), range(2)))
+    for r in (ser, *threaded):
+        np.testing.assert_array_equal(r.metrics, par.metrics)
+        np.testing.assert_array_equal(r.estimates, par.estimates)
+        np.testing.assert_array_equal(r.traces, par.traces)
+        assert r.termination_names() == par.termination_names()
+    assert par.termination_names().count("completed") >= 6  # a delay may saturate vss-ao: that is a result too
 
 
 # ---------------------------------------------------------------------------------------------- sensor

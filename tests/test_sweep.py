@@ -202,6 +202,18 @@ def test_determinism_across_chunk_sizes():
     assert not a["ripple_N"].fillna(-1.0).equals(c["ripple_N"].fillna(-1.0))  # the seed matters
 
 
+def test_in_process_modes_bit_identical():
+    # Fewer chunks than cores: one chunk at a time over all cores (numba's parallel loop); more: one chunk per
+    # core, each on the serial kernel in its own thread. Same bits either way.
+    kw = dict(controllers="vss-ao", monte_carlo=12, seed=4, gripper_uncertainty=0.1)
+    one = sweep(NOISY, chunk_size=64, **kw)
+    many = sweep(NOISY, chunk_size=2, **kw)
+    assert one.manifest["timing"]["backend"]["mode"] == "parallel loop"
+    if len(os.sched_getaffinity(0)) > 1:
+        assert many.manifest["timing"]["backend"]["mode"] == "chunk per thread"
+    _assert_same(one.to_dataframe(), many.to_dataframe())
+
+
 def test_sweep_toml(tmp_path):
     p = tmp_path / "sweep.toml"
     p.write_text('[sweep]\ncontrollers = ["vss-ao", "pi"]\nseed = 3\n[sweep.grid]\n'

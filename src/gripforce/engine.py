@@ -12,6 +12,8 @@ import math
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 from gripforce.controllers._kernel import CS_S, CS_UEQ, ctrl_step
 from gripforce.estimators._kernel import (
@@ -62,6 +64,34 @@ N_SIG = len(TRACE_SIGNALS)
 N_EST_OUT = 11  # m_w, b_w, k_w, then theta (8)
 
 METRIC_OPTIONS = (0.3, 50.0, 0.02)  # steady fraction, HF cutoff [Hz], settling band (spec §7)
+
+
+@intrinsic
+def _data_pointer(typingctx, arr):
+    """The data pointer of an array, as a typed C pointer (no reference taken)."""
+    sig = types.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, args[0]).data
+
+    return sig, codegen
+
+
+@numba.njit(cache=True, inline="always")
+def _borrow(a):
+    """A view of ``a`` that is not reference-counted; valid only while ``a`` is alive in the caller.
+
+    Every array passed to an inlined step function inside the time loop costs an atomic increment and a
+    non-inlined atomic decrement of its reference count per call, which numba's pruning pass fails to remove
+    in the branchy loop: a third of the step time of vss-ao, two thirds of that of pi. A view with no owner
+    makes those a null test.
+    """
+    return numba.carray(_data_pointer(a), a.shape)
+
+
+@numba.njit(cache=True, inline="always")
+def _keep_alive(a, b, c, d) -> None:
+    """A use of the four arrays here, so that they are not freed before this point."""
 
 
 @numba.njit(cache=True, inline="always")
@@ -130,6 +160,17 @@ def _run_case_body(
 ) -> tuple[int, int]:
     """The time loop of one case (inlined into one specialised function per estimator kind)."""
     n = mode.shape[0]
+    # All arrays the loop touches are used through borrowed views (see _borrow); the arguments own them.
+    ep = _borrow(ep)
+    es = _borrow(es)
+    cp = _borrow(cp)
+    cs = _borrow(cs)
+    mode = _borrow(mode)
+    u_ol = _borrow(u_ol)
+    shape = _borrow(shape)
+    shape_dot = _borrow(shape_dot)
+    adapt = _borrow(adapt)
+    trace = _borrow(trace)
     # The plant lives in scalar locals: with array state, LLVM must assume the trace and window stores alias
     # it and reloads every element each step (4x slower).
     a00, a01, a02, a03 = Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[0, 3]
@@ -142,12 +183,16 @@ def _run_case_body(
     x1 = 0.0
     x2 = 0.0
     x3 = 0.0
-    ring = np.zeros(delay + 1)
-    rng = np.empty(1, dtype=np.uint64)
-    rng[0] = seed
+    ring_own = np.zeros(delay + 1)
+    rng_own = np.empty(1, dtype=np.uint64)
+    rng_own[0] = seed
     n_m = n - k_m0
-    y_win = np.empty(max(n_m, 1))
-    u_win = np.empty(max(n_m, 1))
+    y_win_own = np.empty(max(n_m, 1))
+    u_win_own = np.empty(max(n_m, 1))
+    ring = _borrow(ring_own)
+    rng = _borrow(rng_own)
+    y_win = _borrow(y_win_own)
+    u_win = _borrow(u_win_own)
     y_start = 0.0
     started = False
     sat_run = 0
@@ -244,6 +289,8 @@ def _run_case_body(
         est_out[j] = es[S_WP + j]
     for j in range(8):
         est_out[3 + j] = es[S_THETA + j]
+    # The scratch arrays' owners must outlive their borrowed views: numba frees a variable after its last use.
+    _keep_alive(ring_own, rng_own, y_win_own, u_win_own)
     return term, k
 
 

@@ -154,6 +154,67 @@ def _dft_bin(x: np.ndarray, mean: float, k: int, cos_t: np.ndarray, sin_t: np.nd
 
 
 @numba.njit(cache=True)
+def _dft_bins4(x: np.ndarray, mean: float, k: int, cos_t: np.ndarray, sin_t: np.ndarray
+               ) -> tuple[float, float, float, float, float, float, float, float]:
+    # Bins k .. k+3 in one pass, each summed exactly as _dft_bin sums it (same bits): four independent
+    # accumulations keep the FP adders busy where one waits on its own latency.
+    n = x.size
+    r0 = r1 = r2 = r3 = 0.0
+    i0 = i1 = i2 = i3 = 0.0
+    m0 = m1 = m2 = m3 = 0
+    for j in range(n):
+        d = x[j] - mean
+        r0 += d * cos_t[m0]
+        i0 -= d * sin_t[m0]
+        r1 += d * cos_t[m1]
+        i1 -= d * sin_t[m1]
+        r2 += d * cos_t[m2]
+        i2 -= d * sin_t[m2]
+        r3 += d * cos_t[m3]
+        i3 -= d * sin_t[m3]
+        m0 += k
+        if m0 >= n:
+            m0 -= n
+        m1 += k + 1
+        if m1 >= n:
+            m1 -= n
+        m2 += k + 2
+        if m2 >= n:
+            m2 -= n
+        m3 += k + 3
+        if m3 >= n:
+            m3 -= n
+    return r0, i0, r1, i1, r2, i2, r3, i3
+
+
+@numba.njit(cache=True)
+def _dft_bins(x: np.ndarray, mean: float, k0: int, nb: int, cos_t: np.ndarray, sin_t: np.ndarray,
+              re: np.ndarray, im: np.ndarray) -> None:
+    # Bins k0 .. k0+nb-1 into re[0:nb], im[0:nb].
+    i = 0
+    while i + 4 <= nb:
+        re[i], im[i], re[i + 1], im[i + 1], re[i + 2], im[i + 2], re[i + 3], im[i + 3] = _dft_bins4(
+            x, mean, k0 + i, cos_t, sin_t)
+        i += 4
+    while i < nb:
+        re[i], im[i] = _dft_bin(x, mean, k0 + i, cos_t, sin_t)
+        i += 1
+
+
+@numba.njit(cache=True)
+def _low_part(re_l: np.ndarray, im_l: np.ndarray, j: int, n: int, cos_t: np.ndarray, sin_t: np.ndarray) -> float:
+    # sum_i Re(X_{i+1} exp(2 pi i j (i+1) / n)) over the low bins, for sample j.
+    s = 0.0
+    m = 0
+    for i in range(re_l.size):
+        m += j  # m = (j * (i + 1)) mod n
+        if m >= n:
+            m -= n
+        s += re_l[i] * cos_t[m] - im_l[i] * sin_t[m]
+    return s
+
+
+@numba.njit(cache=True)
 def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
     """RMS of the part of ``x`` above ``cutoff_Hz``, defined through its DFT, computed without an FFT.
 
@@ -222,29 +283,61 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
         c, sn = c * cr - sn * sr, sn * cr + c * sr
 
     if nhigh <= klow:
+        re_h = np.empty(nhigh)
+        im_h = np.empty(nhigh)
+        _dft_bins(x, mean, klow + 1, nhigh, cos_t, sin_t, re_h, im_h)
         e = 0.0
-        for k in range(klow + 1, kmax + 1):
-            re, im = _dft_bin(x, mean, k, cos_t, sin_t)
+        for i in range(nhigh):
+            k = klow + 1 + i
             w = 1.0 if 2 * k == n else 2.0
-            e += w * (re * re + im * im)
+            e += w * (re_h[i] * re_h[i] + im_h[i] * im_h[i])
         return math.sqrt(e) / n
 
     # Low-pass part: DC (the mean) plus bins 1..klow (all with w = 2, since klow < kmax <= n/2).
     re_l = np.empty(klow)
     im_l = np.empty(klow)
-    for i in range(klow):
-        re_l[i], im_l[i] = _dft_bin(x, mean, i + 1, cos_t, sin_t)
+    _dft_bins(x, mean, 1, klow, cos_t, sin_t, re_l, im_l)
     e = 0.0
-    for j in range(n):
-        s = 0.0
-        m = 0
+    j = 0
+    while j + 4 <= n:  # four samples at a time, each summed as alone (same bits), for the same reason
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        m0 = 0
+        m1 = 0
+        m2 = 0
+        m3 = 0
         for i in range(klow):
-            m += j  # m = (j * (i + 1)) mod n
-            if m >= n:
-                m -= n
-            s += re_l[i] * cos_t[m] - im_l[i] * sin_t[m]
-        r = (x[j] - mean) - 2.0 * s / n
+            m0 += j
+            if m0 >= n:
+                m0 -= n
+            m1 += j + 1
+            if m1 >= n:
+                m1 -= n
+            m2 += j + 2
+            if m2 >= n:
+                m2 -= n
+            m3 += j + 3
+            if m3 >= n:
+                m3 -= n
+            s0 += re_l[i] * cos_t[m0] - im_l[i] * sin_t[m0]
+            s1 += re_l[i] * cos_t[m1] - im_l[i] * sin_t[m1]
+            s2 += re_l[i] * cos_t[m2] - im_l[i] * sin_t[m2]
+            s3 += re_l[i] * cos_t[m3] - im_l[i] * sin_t[m3]
+        r = (x[j] - mean) - 2.0 * s0 / n
         e += r * r
+        r = (x[j + 1] - mean) - 2.0 * s1 / n
+        e += r * r
+        r = (x[j + 2] - mean) - 2.0 * s2 / n
+        e += r * r
+        r = (x[j + 3] - mean) - 2.0 * s3 / n
+        e += r * r
+        j += 4
+    while j < n:
+        r = (x[j] - mean) - 2.0 * _low_part(re_l, im_l, j, n, cos_t, sin_t) / n
+        e += r * r
+        j += 1
     return math.sqrt(e / n)
 
 

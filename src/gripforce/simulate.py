@@ -512,12 +512,13 @@ def _none_state() -> np.ndarray:
 
 
 def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | None = None, seed: int | None = None,
-                   n_traces: int = 0, excitation: np.ndarray | None = None) -> BatchResult:
+                   n_traces: int = 0, excitation: np.ndarray | None = None, parallel: bool = True) -> BatchResult:
     """Simulate many scenarios in one compiled call.
 
     The scenarios must share controller, estimator, sample period and protocol. Case ``i`` draws its noise
     from the stream of ``(seed, case_index[i])``; ``seed`` defaults to the first scenario's sensor seed and
-    ``case_index`` to ``0..n-1``.
+    ``case_index`` to ``0..n-1``. ``parallel=False`` runs the cases on the calling thread (without the GIL),
+    so that several threads can each run a batch at once; the results are the same bits either way.
     """
     if len(scenarios) == 0:
         raise ConfigError("simulate_batch needs at least one scenario")
@@ -541,7 +542,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
     steps = np.empty(nc, dtype=np.int64)
     sat_steps = max(1, int(round(first.simulation.saturation_limit_s / Ts)))
     # A single case runs on the calling thread: starting the thread pool costs more than the case.
-    kernel = engine.run_batch_serial if nc == 1 else engine.run_batch
+    kernel = engine.run_batch if parallel and nc > 1 else engine.run_batch_serial
     kernel(packed.Ad, packed.Bd, packed.C, packed.est_kind, packed.ep, packed.es0, packed.ctrl_kind,
                      packed.cp, packed.cs0, pa.mode, pa.u_open, pa.shape, pa.shape_dot, pa.adapt, force, noise,
                      quant, delay, sd, idx, u_max, Ts, first.simulation.force_limit_N, sat_steps, pa.k_force,

@@ -12,15 +12,17 @@ Case numbering and seeds
     numbers), and results are bit-identical whatever the chunk size, the backend or the number of workers.
 
 Execution
-    Cases run in chunks; a chunk is one :func:`~gripforce.simulate.simulate_batch` call (one compiled kernel call,
-    which uses every core through numba's parallel loop) and is written as its own Parquet part
+    Cases run in chunks; a chunk is one :func:`~gripforce.simulate.simulate_batch` call (one compiled kernel call)
+    and is written as its own Parquet part
     ``parts/part-NNNNNN.parquet`` through a temporary file and an atomic rename. ``resume=True`` keeps the parts
     already on disk, so a sweep killed at any moment (even by SIGKILL) and resumed ends with the same results as
     an uninterrupted one. ``results.parquet`` is streamed from the parts at the end, so memory stays bounded by one
     chunk whatever the number of cases.
 
 Backends
-    ``in-process`` (the default, and the fastest on one machine: the kernel's ``prange`` already uses every core),
+    ``in-process`` (the default, and the fastest on one machine: one chunk per core at a time, each in a thread
+    running the serial kernel without the GIL; numba's parallel loop over one chunk when there are fewer chunks
+    than cores),
     ``workers=N`` (a Dask ``LocalCluster`` of ``N`` processes on 127.0.0.1, dashboard off) or
     ``scheduler="tcp://HOST:PORT"`` (an existing Dask cluster). Chunks are computed on the workers and written by
     the client, so workers need no shared file system.
@@ -587,12 +589,15 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
 
     samples = np.arange(chunk.start, chunk.stop, dtype=np.int64)
     scs = [spec.scenario(chunk.block, int(j)) for j in samples]
-    with _KERNEL_LOCK:
-        if n_threads is not None:
-            import numba
+    if n_threads == 1:  # the serial kernel releases the GIL and may run in several threads at once
+        res = simulate_batch(scs, case_index=samples, seed=int(spec.seed), n_traces=int(n_traces), parallel=False)
+    else:
+        with _KERNEL_LOCK:
+            if n_threads is not None:
+                import numba
 
-            numba.set_num_threads(max(1, min(int(n_threads), numba.config.NUMBA_NUM_THREADS)))
-        res = simulate_batch(scs, case_index=samples, seed=int(spec.seed), n_traces=int(n_traces))
+                numba.set_num_threads(max(1, min(int(n_threads), numba.config.NUMBA_NUM_THREADS)))
+            res = simulate_batch(scs, case_index=samples, seed=int(spec.seed), n_traces=int(n_traces))
     n = len(scs)
     ename = scs[0].estimator
     k_true = np.array([s.workpiece.k_w for s in scs])
@@ -764,15 +769,51 @@ def _connect(scheduler: str | None, workers: int | None, timeout_s: float) -> tu
     return client, cluster, {"backend": "dask-local", "workers": n}
 
 
-def _run_chunks(spec: SweepSpec, todo: Sequence[Chunk], traces_for: Callable[[Chunk], int],
-                on_done: Callable[[Chunk, Any, Any], None], client: Any, info: dict[str, Any]) -> dict[str, Any]:
-    if client is None:
+def _run_chunks_in_process(spec: SweepSpec, todo: Sequence[Chunk], traces_for: Callable[[Chunk], int],
+                           on_done: Callable[[Chunk, Any, Any], None]) -> dict[str, Any]:
+    """One chunk per core at a time, each on the serial kernel in its own thread; or, with fewer chunks than
+    cores, one chunk at a time over all cores (numba's parallel loop).
+
+    Per core, a chunk beats the parallel loop: a chunk's Python part (building, packing, tabulating) then
+    overlaps the other threads' kernels, and no core waits for the slowest case of a split. Parts are
+    written by this thread as chunks finish; an interruption cancels the chunks not started.
+    """
+    import numba
+
+    n = max(1, min(_cpu_count(), int(numba.config.NUMBA_NUM_THREADS)))
+    if n == 1 or len(todo) < n:
         for ch in todo:
             table, tr = run_chunk(spec, ch, traces_for(ch))
             on_done(ch, table, tr)
-        import numba
+        return {"backend": "in-process", "threads": int(numba.get_num_threads()), "mode": "parallel loop"}
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
-        return {"backend": "in-process", "threads": int(numba.get_num_threads())}
+    it = iter(todo)
+    pending: dict[Any, Chunk] = {}
+    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="gripforce-chunk") as pool:
+        try:
+            for ch in itertools.islice(it, 2 * n):  # a bounded window: memory stays bounded
+                pending[pool.submit(run_chunk, spec, ch, traces_for(ch), 1)] = ch
+            while pending:
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    ch = pending.pop(f)
+                    table, tr = f.result()
+                    on_done(ch, table, tr)
+                    nxt = next(it, None)
+                    if nxt is not None:
+                        pending[pool.submit(run_chunk, spec, nxt, traces_for(nxt), 1)] = nxt
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+    return {"backend": "in-process", "threads": n, "mode": "chunk per thread"}
+
+
+def _run_chunks(spec: SweepSpec, todo: Sequence[Chunk], traces_for: Callable[[Chunk], int],
+                on_done: Callable[[Chunk, Any, Any], None], client: Any, info: dict[str, Any]) -> dict[str, Any]:
+    if client is None:
+        return _run_chunks_in_process(spec, todo, traces_for, on_done)
     from distributed import as_completed
 
     info = dict(info)
