@@ -117,8 +117,8 @@ def bench_c(sc: Scenario, precision: str, reps: int, work: Path) -> tuple[float,
     return float(out[0]), float(out[1])
 
 
-def bench_python(sc: Scenario, reps: int, specialised: bool = False) -> float:
-    """ns per sample of the numba loop: the generic kernel, or one compiled with the constants baked in."""
+def bench_python(sc: Scenario, reps: int) -> float:
+    """ns per sample of the batch kernel's numba loop (``engine.run_case``) on one case."""
     packed = pack_cases([sc])
     pa = protocol_arrays(sc.protocol, sc.sample_period_s)
     trace = np.empty((1, engine.N_SIG))
@@ -127,15 +127,9 @@ def bench_python(sc: Scenario, reps: int, specialised: bool = False) -> float:
     tail = (pa.mode, pa.u_open, pa.shape, pa.shape_dot, pa.adapt, sc.protocol.force_N, 0.0, 0.0, 0, np.uint64(0),
             sc.simulation.u_max_V, sc.sample_period_s, sc.simulation.force_limit_N, 10**9, pa.n, False, trace,
             metrics, est_out)
-    if specialised:
-        kernel = engine.specialised_case_kernel(packed.est_kind, packed.ctrl_kind, packed.ep[0], packed.cp[0])
-
-        def call(es: np.ndarray, cs: np.ndarray) -> tuple[int, int]:
-            return kernel(packed.Ad[0], packed.Bd[0], packed.C[0], es, cs, *tail)
-    else:
-        def call(es: np.ndarray, cs: np.ndarray) -> tuple[int, int]:
-            return engine.run_case(packed.Ad[0], packed.Bd[0], packed.C[0], packed.est_kind, packed.ep[0], es,
-                                   packed.ctrl_kind, packed.cp[0], cs, *tail)
+    def call(es: np.ndarray, cs: np.ndarray) -> tuple[int, int]:
+        return engine.run_case(packed.Ad[0], packed.Bd[0], packed.C[0], packed.est_kind, packed.ep[0], es,
+                               packed.ctrl_kind, packed.cp[0], cs, *tail)
 
     def once() -> float:
         es = packed.es0[0].copy()
@@ -162,7 +156,6 @@ def main(argv: list[str] | None = None) -> int:
         f_all, f_force = (bench_c(sc, "float", args.reps, Path(tmp)) if sc.estimator != "rls"
                           else (float("nan"), float("nan")))
     py_all = bench_python(sc, args.reps)
-    py_spec = bench_python(sc, args.reps, specialised=True)
     print(f"gripforce codegen benchmark: {sc.controller} with estimator {sc.estimator}, Ts = {sc.sample_period_s:g} s,"
           f" {int(round((sc.protocol.identification_s + sc.protocol.force_phase_s) / sc.sample_period_s))} samples,"
           f" best of {args.reps}")
@@ -170,11 +163,8 @@ def main(argv: list[str] | None = None) -> int:
           "(force phase: gf_step + plant)")
     print(f"  C float   (gcc -O2)   {f_all:8.1f} ns/sample (whole protocol)   {f_force:8.1f} ns/sample")
     print(f"  Python (numba loop)   {py_all:8.1f} ns/sample (engine.run_case: the batch kernel's loop, whole protocol)")
-    print(f"  Python (specialised)  {py_spec:8.1f} ns/sample (engine.specialised_case_kernel: constants baked in,"
-          " like the C)")
-    for label, v in (("batch kernel", py_all), ("specialised", py_spec)):
-        ratio = v / c_all
-        print(f"  ratio Python / C      {ratio:8.2f}   {label} (target <= 1.5: {'met' if ratio <= 1.5 else 'NOT met'})")
+    ratio = py_all / c_all
+    print(f"  ratio Python / C      {ratio:8.2f}   (target <= 1.5: {'met' if ratio <= 1.5 else 'NOT met'})")
     return 0
 
 

@@ -316,29 +316,6 @@ def test_cli_protocol_flags() -> None:
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
 
 
-def test_specialised_kernel_computes_the_same_numbers() -> None:
-    """engine.specialised_case_kernel (constants baked in) reproduces the batch kernel bit for bit."""
-    from gripforce import engine
-    from gripforce.simulate import pack_cases, protocol_arrays
-
-    sc = Scenario(controller="vss-ao", workpiece=HARD, sensor=Sensor(noise_std_N=0.01, seed=4))
-    ref = simulate(scenario=sc)
-    packed = pack_cases([sc])
-    pa = protocol_arrays(sc.protocol, sc.sample_period_s)
-    kernel = engine.specialised_case_kernel(packed.est_kind, packed.ctrl_kind, packed.ep[0], packed.cp[0])
-    trace = np.empty((pa.n, engine.N_SIG))
-    metrics = np.empty(len(ref.metrics))
-    est_out = np.empty(engine.N_EST_OUT)
-    from gripforce.noise import case_seed
-
-    term, steps = kernel(packed.Ad[0], packed.Bd[0], packed.C[0], packed.es0[0].copy(), packed.cs0[0].copy(),
-                         pa.mode, pa.u_open, pa.shape, pa.shape_dot, pa.adapt, 10.0, 0.01, 0.0, 0,
-                         case_seed(4, 0), 24.0, TS, 1e3, 2000, pa.k_force, True, trace, metrics, est_out)
-    assert (term, steps) == (0, pa.n)
-    np.testing.assert_array_equal(trace[:, 2], ref.signals["u_V"])
-    np.testing.assert_array_equal(metrics, np.array(list(ref.metrics.values())))
-
-
 @pytest.mark.parametrize("args,needle", [
     (["--plot", "/nonexistent-dir/f.png"], "does not exist"),
     (["--plot", "f.txt"], "unknown image format"),

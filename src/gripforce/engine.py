@@ -17,10 +17,6 @@ from numba.extending import intrinsic
 
 from gripforce.controllers._kernel import CS_S, CS_UEQ, ctrl_step
 from gripforce.estimators._kernel import (
-    NONE,
-    PAPER,
-    PHYSICAL,
-    RLS,
     S_E1,
     S_STATUS,
     S_THETA,
@@ -127,8 +123,8 @@ def controller_sample(
     return u_raw, u
 
 
-@numba.njit(cache=True, inline="always")
-def _run_case_body(
+@numba.njit(cache=True)
+def run_case(
     Ad: np.ndarray,
     Bd: np.ndarray,
     C: np.ndarray,
@@ -158,7 +154,7 @@ def _run_case_body(
     metrics_out: np.ndarray,
     est_out: np.ndarray,
 ) -> tuple[int, int]:
-    """The time loop of one case (inlined into one specialised function per estimator kind)."""
+    """Simulate one case; returns ``(termination, steps_done)``. ``trace`` is ``(N, N_SIG)`` if ``record``."""
     n = mode.shape[0]
     # All arrays the loop touches are used through borrowed views (see _borrow); the arguments own them.
     ep = _borrow(ep)
@@ -292,262 +288,6 @@ def _run_case_body(
     # The scratch arrays' owners must outlive their borrowed views: numba frees a variable after its last use.
     _keep_alive(ring_own, rng_own, y_win_own, u_win_own)
     return term, k
-
-
-def _specialise(kind: int):
-    """The time loop with the estimator kind frozen in as a compile-time constant."""
-
-    @numba.njit(cache=True)
-    def loop(
-        Ad,
-        Bd,
-        C,
-        ep,
-        es,
-        ctrl_kind,
-        cp,
-        cs,
-        mode,
-        u_ol,
-        shape,
-        shape_dot,
-        adapt,
-        force_N,
-        noise_std,
-        quant,
-        delay,
-        seed,
-        u_max,
-        Ts,
-        force_limit,
-        sat_steps,
-        k_m0,
-        record,
-        trace,
-        metrics_out,
-        est_out,
-    ):
-        return _run_case_body(
-            Ad,
-            Bd,
-            C,
-            kind,
-            ep,
-            es,
-            ctrl_kind,
-            cp,
-            cs,
-            mode,
-            u_ol,
-            shape,
-            shape_dot,
-            adapt,
-            force_N,
-            noise_std,
-            quant,
-            delay,
-            seed,
-            u_max,
-            Ts,
-            force_limit,
-            sat_steps,
-            k_m0,
-            record,
-            trace,
-            metrics_out,
-            est_out,
-        )
-
-    return loop
-
-
-_run_case_none = _specialise(NONE)
-_run_case_paper = _specialise(PAPER)
-_run_case_rls = _specialise(RLS)
-_run_case_physical = _specialise(PHYSICAL)
-
-
-def specialised_case_kernel(est_kind: int, ctrl_kind: int, ep: np.ndarray, cp: np.ndarray):
-    """A one-case time loop with the estimator and controller configuration baked in as constants.
-
-    This is what the C generator does for a controller board: numba freezes the closure's arrays into the
-    compiled code, so the parameters fold into the instructions instead of being reloaded every step. It
-    computes the same numbers as :func:`run_case` (no fast-math), but it is compiled for one configuration,
-    which takes seconds and is not cached. Use it for long single-configuration runs, not for batches. The
-    returned function takes ``(Ad, Bd, C, es, cs, mode, u_ol, shape, shape_dot, adapt, force_N, noise_std,
-    quant, delay, seed, u_max, Ts, force_limit, sat_steps, k_m0, record, trace, metrics_out, est_out)``, the
-    arguments of :func:`run_case` less the kinds and the two parameter vectors.
-    """
-    ep_c = np.ascontiguousarray(ep, dtype=np.float64).copy()
-    cp_c = np.ascontiguousarray(cp, dtype=np.float64).copy()
-    ek = int(est_kind)
-    ck = int(ctrl_kind)
-
-    @numba.njit(nogil=True)
-    def kernel(Ad, Bd, C, es, cs, mode, u_ol, shape, shape_dot, adapt, force_N, noise_std, quant, delay,
-               seed, u_max, Ts, force_limit, sat_steps, k_m0, record, trace, metrics_out, est_out):
-        return _run_case_body(Ad, Bd, C, ek, ep_c, es, ck, cp_c, cs, mode, u_ol, shape, shape_dot, adapt, force_N,
-                              noise_std, quant, delay, seed, u_max, Ts, force_limit, sat_steps, k_m0, record, trace,
-                              metrics_out, est_out)
-
-    return kernel
-
-
-@numba.njit(cache=True)
-def run_case(
-    Ad: np.ndarray,
-    Bd: np.ndarray,
-    C: np.ndarray,
-    est_kind: int,
-    ep: np.ndarray,
-    es: np.ndarray,
-    ctrl_kind: int,
-    cp: np.ndarray,
-    cs: np.ndarray,
-    mode: np.ndarray,
-    u_ol: np.ndarray,
-    shape: np.ndarray,
-    shape_dot: np.ndarray,
-    adapt: np.ndarray,
-    force_N: float,
-    noise_std: float,
-    quant: float,
-    delay: int,
-    seed: np.uint64,
-    u_max: float,
-    Ts: float,
-    force_limit: float,
-    sat_steps: int,
-    k_m0: int,
-    record: bool,
-    trace: np.ndarray,
-    metrics_out: np.ndarray,
-    est_out: np.ndarray,
-) -> tuple[int, int]:
-    """Simulate one case; returns ``(termination, steps_done)``. ``trace`` is ``(N, N_SIG)`` if ``record``.
-
-    The estimator kind selects a loop specialised for it: a runtime dispatch inside the time loop costs
-    about 5x per step, because the unused estimators' code then bloats the loop.
-    """
-    if est_kind == PHYSICAL:
-        return _run_case_physical(
-            Ad,
-            Bd,
-            C,
-            ep,
-            es,
-            ctrl_kind,
-            cp,
-            cs,
-            mode,
-            u_ol,
-            shape,
-            shape_dot,
-            adapt,
-            force_N,
-            noise_std,
-            quant,
-            delay,
-            seed,
-            u_max,
-            Ts,
-            force_limit,
-            sat_steps,
-            k_m0,
-            record,
-            trace,
-            metrics_out,
-            est_out,
-        )
-    if est_kind == RLS:
-        return _run_case_rls(
-            Ad,
-            Bd,
-            C,
-            ep,
-            es,
-            ctrl_kind,
-            cp,
-            cs,
-            mode,
-            u_ol,
-            shape,
-            shape_dot,
-            adapt,
-            force_N,
-            noise_std,
-            quant,
-            delay,
-            seed,
-            u_max,
-            Ts,
-            force_limit,
-            sat_steps,
-            k_m0,
-            record,
-            trace,
-            metrics_out,
-            est_out,
-        )
-    if est_kind == PAPER:
-        return _run_case_paper(
-            Ad,
-            Bd,
-            C,
-            ep,
-            es,
-            ctrl_kind,
-            cp,
-            cs,
-            mode,
-            u_ol,
-            shape,
-            shape_dot,
-            adapt,
-            force_N,
-            noise_std,
-            quant,
-            delay,
-            seed,
-            u_max,
-            Ts,
-            force_limit,
-            sat_steps,
-            k_m0,
-            record,
-            trace,
-            metrics_out,
-            est_out,
-        )
-    return _run_case_none(
-        Ad,
-        Bd,
-        C,
-        ep,
-        es,
-        ctrl_kind,
-        cp,
-        cs,
-        mode,
-        u_ol,
-        shape,
-        shape_dot,
-        adapt,
-        force_N,
-        noise_std,
-        quant,
-        delay,
-        seed,
-        u_max,
-        Ts,
-        force_limit,
-        sat_steps,
-        k_m0,
-        record,
-        trace,
-        metrics_out,
-        est_out,
-    )
 
 
 @numba.njit(cache=True)
@@ -730,7 +470,7 @@ def run_batch_serial(
     termination: np.ndarray,
     steps: np.ndarray,
 ) -> None:
-    """:func:`run_batch` on the calling thread."""
+    """:func:`run_batch` on the calling thread, without the GIL: several threads may each run a batch at once."""
     dummy = np.zeros((1, trace.shape[2]))
     for i in range(Ad.shape[0]):
         _one_case(
