@@ -208,6 +208,24 @@ def test_serial_and_parallel_kernels_and_threads_agree() -> None:
     assert par.termination_names().count("completed") >= 6  # a delay may saturate vss-ao: that is a result too
 
 
+def test_plain_python_mode_matches_the_compiled_loop() -> None:
+    """With NUMBA_DISABLE_JIT=1 the same source runs as plain Python (for debugging): same u, to rounding."""
+    import os
+
+    code = ("import json; from gripforce.simulate import Scenario, Protocol, Sensor, simulate\n"
+            "sc = Scenario(controller='vss-ao', protocol=Protocol(identification_s=0.02, force_phase_s=0.02),"
+            " sensor=Sensor(noise_std_N=0.01, delay_samples=1, seed=2))\n"
+            "print(json.dumps(simulate(scenario=sc).signals['u_V'].tolist()))\n")
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, timeout=600,
+                         env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
+    assert out.returncode == 0, out.stderr
+    u_py = np.array(json.loads(out.stdout))
+    sc = Scenario(controller="vss-ao", protocol=Protocol(identification_s=0.02, force_phase_s=0.02),
+                  sensor=Sensor(noise_std_N=0.01, delay_samples=1, seed=2))
+    u_jit = simulate(scenario=sc).signals["u_V"]
+    np.testing.assert_allclose(u_py, u_jit, rtol=1e-9, atol=1e-12)
+
+
 # ---------------------------------------------------------------------------------------------- sensor
 def test_noise_quantisation_delay_order() -> None:
     """Measured = delay_d(quantise(true + sigma n)), with n the case's documented noise stream."""

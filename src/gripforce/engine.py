@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 from numba import types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from gripforce.controllers._kernel import CS_S, CS_UEQ, ctrl_step
 from gripforce.estimators._kernel import (
@@ -73,16 +73,23 @@ def _data_pointer(typingctx, arr):
     return sig, codegen
 
 
-@numba.njit(cache=True, inline="always")
-def _borrow(a):
+def _borrow(a: np.ndarray) -> np.ndarray:
     """A view of ``a`` that is not reference-counted; valid only while ``a`` is alive in the caller.
 
     Every array passed to an inlined step function inside the time loop costs an atomic increment and a
     non-inlined atomic decrement of its reference count per call, which numba's pruning pass fails to remove
-    in the branchy loop: a third of the step time of vss-ao, two thirds of that of pi. A view with no owner
-    makes those a null test.
+    in the branchy loop: half of the step time of vss-ao, two thirds of that of pi. A view with no owner
+    makes those a null test. In plain Python (``NUMBA_DISABLE_JIT=1``) it is ``a`` itself.
     """
-    return numba.carray(_data_pointer(a), a.shape)
+    return a
+
+
+@overload(_borrow, inline="always")
+def _borrow_compiled(a):
+    def impl(a):
+        return numba.carray(_data_pointer(a), a.shape)
+
+    return impl
 
 
 @numba.njit(cache=True, inline="always")
