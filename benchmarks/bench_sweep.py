@@ -159,7 +159,7 @@ def main() -> None:
         _run(4, os.path.join(d, "warm"))  # compile / load the numba cache: the parallel loop (one chunk) ...
         _run(8, os.path.join(d, "warm-chunks"), chunk_size=2)  # ... and the serial kernel (a chunk per thread)
         rows = [_run(n, os.path.join(d, f"in-{n}")) for n in sizes]
-        print("in-process (numba prange over cases, all cores):")
+        print("in-process (a chunk per core, each in a thread on the serial kernel):")
         _print_rows("in-process", rows)
         if not args.no_dask:
             from distributed import Client, LocalCluster

@@ -268,11 +268,13 @@ def test_resume_refuses_a_different_sweep(tmp_path, capsys):
     assert rc == 0
 
 
-def test_kill_and_resume(tmp_path, capsys):
-    out = tmp_path / "o"
-    argv = ["--k-w", "100:10000:30", "--b-w", "100:1000:10", "--noise-std", "0.01", "--seed", "5",
-            "--chunk-size", "5", "--out", str(out), "--quiet", "--no-plots"]
-    proc = subprocess.Popen([sys.executable, "-m", "gripforce.cli", "sweep", *argv],
+# 3000 cases, 600 chunks: a few seconds even with the compiled kernel, so a signal lands mid-run.
+_KILL_ARGV = ["--k-w", "100:10000:100", "--b-w", "100:1000:30", "--noise-std", "0.01", "--seed", "5",
+              "--chunk-size", "5", "--quiet", "--no-plots"]
+
+
+def _start_and_signal(out, sig):
+    proc = subprocess.Popen([sys.executable, "-m", "gripforce.cli", "sweep", *_KILL_ARGV, "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     parts = out / "parts"
     t0 = time.monotonic()
@@ -283,28 +285,55 @@ def test_kill_and_resume(tmp_path, capsys):
             if proc.poll() is not None:
                 break
             time.sleep(0.005)
-        os.kill(proc.pid, signal.SIGKILL)
+        os.kill(proc.pid, sig)
     finally:
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()  # killed mid-run, not finished
-    assert not (out / "results.parquet").exists()
-    n_before = len(list(parts.glob("part-*.parquet")))
-    assert 5 <= n_before < 60
+        proc.wait(timeout=120)
+    return proc
+
+
+def _resume_and_compare(out, n_before, capsys):
     import pyarrow.parquet as pq
 
-    # every visible part is complete even right after the kill (temporaries have hidden names)
-    assert all(pq.read_metadata(p).num_rows == 5 for p in parts.glob("part-*.parquet"))
-    rc, _, err = _run_cli([*argv, "--resume"], capsys)
+    rc, _, err = _run_cli([*_KILL_ARGV, "--out", str(out), "--resume"], capsys)
     assert rc == 0, err
     m = json.loads((out / "manifest.json").read_text())
     assert m["timing"]["chunks_resumed"] >= n_before
     leftovers = [p.name for p in out.rglob("*") if ".tmp" in p.name]
     assert leftovers == []  # no partial part file
-    assert all(pq.read_metadata(p).num_rows == 5 for p in parts.glob("part-*.parquet"))
+    assert all(pq.read_metadata(p).num_rows == 5 for p in (out / "parts").glob("part-*.parquet"))
     got = pd.read_parquet(out / "results.parquet")
-    want = sweep(NOISY, controllers="vss-ao", k_w="100:10000:30", b_w="100:1000:10", seed=5,
-                 chunk_size=64).to_dataframe()
+    want = sweep(NOISY, controllers="vss-ao", k_w="100:10000:100", b_w="100:1000:30", seed=5,
+                 chunk_size=256).to_dataframe()
     _assert_same(got, want)
+
+
+def test_kill_and_resume(tmp_path, capsys):
+    out = tmp_path / "o"
+    proc = _start_and_signal(out, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()  # killed mid-run, not finished
+    assert not (out / "results.parquet").exists()
+    parts = out / "parts"
+    n_before = len(list(parts.glob("part-*.parquet")))
+    assert 5 <= n_before < 600
+    import pyarrow.parquet as pq
+
+    # every visible part is complete even right after the kill (temporaries have hidden names)
+    assert all(pq.read_metadata(p).num_rows == 5 for p in parts.glob("part-*.parquet"))
+    _resume_and_compare(out, n_before, capsys)
+
+
+def test_interrupt_keeps_finished_chunks(tmp_path, capsys):
+    """Ctrl-C: exit 130 with a message, no traceback; every chunk finished (or running) is on disk."""
+    out = tmp_path / "o"
+    proc = _start_and_signal(out, signal.SIGINT)
+    err = proc.stderr.read().decode()
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not (out / "results.parquet").exists()
+    assert json.loads((out / "manifest.json").read_text())["status"] == "running"
+    n_before = len(list((out / "parts").glob("part-*.parquet")))
+    assert 5 <= n_before < 600
+    _resume_and_compare(out, n_before, capsys)
 
 
 # ------------------------------------------------------------------------------------------------- Dask

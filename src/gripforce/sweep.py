@@ -776,7 +776,8 @@ def _run_chunks_in_process(spec: SweepSpec, todo: Sequence[Chunk], traces_for: C
 
     Per core, a chunk beats the parallel loop: a chunk's Python part (building, packing, tabulating) then
     overlaps the other threads' kernels, and no core waits for the slowest case of a split. Parts are
-    written by this thread as chunks finish; an interruption cancels the chunks not started.
+    written by this thread as chunks finish; an interruption cancels the chunks not started and keeps those
+    running.
     """
     import numba
 
@@ -804,8 +805,17 @@ def _run_chunks_in_process(spec: SweepSpec, todo: Sequence[Chunk], traces_for: C
                     if nxt is not None:
                         pending[pool.submit(run_chunk, spec, nxt, traces_for(nxt), 1)] = nxt
         except BaseException:
+            # Stop: drop the chunks not started, but keep those already running (a chunk's time at most).
             for f in pending:
                 f.cancel()
+            for f, ch in pending.items():
+                if f.cancelled():
+                    continue
+                try:
+                    table, tr = f.result()
+                    on_done(ch, table, tr)
+                except Exception:  # the first error is the one reported
+                    pass
             raise
     return {"backend": "in-process", "threads": n, "mode": "chunk per thread"}
 
