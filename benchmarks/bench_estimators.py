@@ -17,6 +17,7 @@ import time
 import numba
 import numpy as np
 
+from gripforce.engine import _borrow
 from gripforce.estimators import ESTIMATORS, build_estimator
 from gripforce.estimators._kernel import est_set_input, est_update
 from gripforce.params import SOFT
@@ -26,6 +27,9 @@ from gripforce.simulate import multisine
 
 @numba.njit(cache=False)  # a cache would not notice edits to the estimator kernel
 def estimator_loop(kind: int, ep: np.ndarray, es: np.ndarray, y: np.ndarray, u: np.ndarray) -> float:
+    # As in the simulator's loop: views without reference counting (two atomic operations per call otherwise)
+    ep = _borrow(ep)
+    es = _borrow(es)
     acc = 0.0
     for k in range(y.shape[0]):
         est_update(kind, ep, es, y[k], True)
