@@ -79,7 +79,9 @@ def _borrow(a: np.ndarray) -> np.ndarray:
     Every array passed to an inlined step function inside the time loop costs an atomic increment and a
     non-inlined atomic decrement of its reference count per call, which numba's pruning pass fails to remove
     in the branchy loop: half of the step time of vss-ao, two thirds of that of pi. A view with no owner
-    makes those a null test. In plain Python (``NUMBA_DISABLE_JIT=1``) it is ``a`` itself.
+    makes those a null test. Borrow only arguments (their caller owns them for the whole call), never a local
+    array: numba frees a local after its last direct use, which may come before the view's last use. In plain
+    Python (``NUMBA_DISABLE_JIT=1``) it is ``a`` itself.
     """
     return a
 
@@ -90,11 +92,6 @@ def _borrow_compiled(a):
         return numba.carray(_data_pointer(a), a.shape)
 
     return impl
-
-
-@numba.njit(cache=True, inline="always")
-def _keep_alive(a, b, c, d) -> None:
-    """A use of the four arrays here, so that they are not freed before this point."""
 
 
 @numba.njit(cache=True, inline="always")
@@ -186,16 +183,14 @@ def run_case(
     x1 = 0.0
     x2 = 0.0
     x3 = 0.0
-    ring_own = np.zeros(delay + 1)
-    rng_own = np.empty(1, dtype=np.uint64)
-    rng_own[0] = seed
+    # Scratch arrays owned here and indexed in this loop only (no call takes them but next_normal, which is not
+    # inlined): no reference counting per step, so no need to borrow them.
+    ring = np.zeros(delay + 1)
+    rng = np.empty(1, dtype=np.uint64)
+    rng[0] = seed
     n_m = n - k_m0
-    y_win_own = np.empty(max(n_m, 1))
-    u_win_own = np.empty(max(n_m, 1))
-    ring = _borrow(ring_own)
-    rng = _borrow(rng_own)
-    y_win = _borrow(y_win_own)
-    u_win = _borrow(u_win_own)
+    y_win = np.empty(max(n_m, 1))
+    u_win = np.empty(max(n_m, 1))
     y_start = 0.0
     started = False
     sat_run = 0
@@ -292,8 +287,6 @@ def run_case(
         est_out[j] = es[S_WP + j]
     for j in range(8):
         est_out[3 + j] = es[S_THETA + j]
-    # The scratch arrays' owners must outlive their borrowed views: numba frees a variable after its last use.
-    _keep_alive(ring_own, rng_own, y_win_own, u_win_own)
     return term, k
 
 
