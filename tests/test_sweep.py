@@ -28,7 +28,7 @@ from gripforce import cli
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import KNOWN_BOX, Gripper, Workpiece
-from gripforce.simulate import Scenario, Sensor, simulate
+from gripforce.simulate import Scenario, Sensor, simulate, simulate_batch
 from gripforce.sweep import (
     UNCERTAIN_GRIPPER_FIELDS,
     Axis,
@@ -228,6 +228,30 @@ def test_sweep_toml(tmp_path):
     assert df[df["controller"] == "pi"]["controller.vss-ao.c"].isna().all()
     # c sets the surface: settling ln(50)/c (spec §5)
     np.testing.assert_allclose(ao["settling_time_s"], [math.log(50) / c for c in (10, 40)] * 3, rtol=0.03)
+
+
+def test_sweep_toml_integer_field(tmp_path):
+    """An integer field (the sensor delay, in samples) is swept with integers; each case equals a single run."""
+    p = tmp_path / "sweep.toml"
+    p.write_text('[sweep]\ncontrollers = ["sta"]\nseed = 2\n[sweep.grid]\n'
+                 '"sensor.delay_samples" = [0, 3]\n"sensor.noise_std_N" = [0, 0.01]\n')
+    spec = SweepSpec(**load_sweep_config(p))
+    df = sweep(spec=spec).to_dataframe()
+    assert str(df["sensor.delay_samples"].dtype) == "int64"
+    assert list(df["sensor.delay_samples"]) == [0, 0, 3, 3]
+    for _, row in df.iterrows():
+        sc = spec.scenario(0, int(row["sample"]))
+        assert sc.sensor.delay_samples == row["sensor.delay_samples"]
+        # reference: the same case simulated alone, with the case's noise stream (sweep seed, sample)
+        alone = simulate_batch([sc], case_index=np.array([row["sample"]]), seed=2)
+        np.testing.assert_array_equal(row[list(METRIC_NAMES)].to_numpy(dtype=float), alone.metrics[0])
+    # 0.3 ms of delay costs the super-twisting loop overshoot, with or without noise
+    assert (df[df["sensor.delay_samples"] == 3]["overshoot_pct"].to_numpy()
+            > df[df["sensor.delay_samples"] == 0]["overshoot_pct"].to_numpy()).all()
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[sweep.grid]\n"sensor.delay_samples" = [0, 1.5]\n')
+    with pytest.raises(ConfigError, match="not an integer"):
+        SweepSpec(**load_sweep_config(bad))
 
 
 @pytest.mark.parametrize(("text", "match"), [

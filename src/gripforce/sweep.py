@@ -177,8 +177,13 @@ class Axis:
     def is_text(self) -> bool:
         return any(isinstance(v, str) for v in self.values)
 
+    @property
+    def is_int(self) -> bool:
+        return all(isinstance(v, int) and not isinstance(v, bool) for v in self.values)
 
-def _check_axis_path(path: str) -> None:
+
+def _check_axis_path(path: str) -> dataclasses.Field:
+    """The dataclass field an axis path names (ConfigError if none)."""
     parts = path.split(".")
     sec = parts[0]
     if sec in _SECTIONS:
@@ -188,12 +193,13 @@ def _check_axis_path(path: str) -> None:
 
         cls = {"gripper": Gripper, "model_gripper": Gripper, "workpiece": Workpiece, "sensor": sim.Sensor,
                "simulation": sim.SimulationConfig, "protocol": sim.Protocol}[sec]
-        names = [f.name for f in dataclasses.fields(cls)]
-        if parts[1] not in names:
-            raise ConfigError(f"sweep axis {path!r}: unknown field {parts[1]!r}; valid: {', '.join(names)}")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        if parts[1] not in fields:
+            raise ConfigError(f"sweep axis {path!r}: unknown field {parts[1]!r}; valid: {', '.join(fields)}")
         if path == "sensor.seed":
             raise ConfigError("sweep axis 'sensor.seed': the noise seed derives from the sweep seed and the case; "
                               "use --seed / [sweep] seed")
+        return fields[parts[1]]
     elif sec in ("controller", "estimator"):
         if len(parts) != 3:
             raise ConfigError(f"sweep axis {path!r}: expected {sec}.NAME.FIELD")
@@ -205,12 +211,28 @@ def _check_axis_path(path: str) -> None:
                 raise ConfigError(f"sweep axis {path!r}: unknown estimator {parts[1]!r}; "
                                   f"valid: {', '.join(est.CONFIG_TYPES)}")
             cls = est.CONFIG_TYPES[parts[1]]
-        names = [f.name for f in dataclasses.fields(cls)]
-        if parts[2] not in names:
-            raise ConfigError(f"sweep axis {path!r}: unknown field {parts[2]!r}; valid: {', '.join(names)}")
-    else:
-        raise ConfigError(f"sweep axis {path!r}: unknown section {sec!r}; valid: "
-                          f"{', '.join((*_SECTIONS, 'controller', 'estimator'))}")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        if parts[2] not in fields:
+            raise ConfigError(f"sweep axis {path!r}: unknown field {parts[2]!r}; valid: {', '.join(fields)}")
+        return fields[parts[2]]
+    raise ConfigError(f"sweep axis {path!r}: unknown section {sec!r}; valid: "
+                      f"{', '.join((*_SECTIONS, 'controller', 'estimator'))}")
+
+
+def _typed_values(a: Axis, f: dataclasses.Field) -> Axis:
+    """The axis with its values in the field's type: integers for integer fields, floats for real ones."""
+    kind = f.metadata.get("kind")
+    if kind == "int":
+        vals = []
+        for v in a.values:
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or v != int(v):
+                raise ConfigError(f"sweep axis {a.path!r}: {v!r} is not an integer ({a.path} is an integer field)")
+            vals.append(int(v))
+        return Axis(a.path, tuple(vals))
+    if kind is None and "lo" in f.metadata:
+        return Axis(a.path, tuple(float(v) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) else v
+                                  for v in a.values))
+    return a
 
 
 def _apply(sc: Any, values: Mapping[str, Any]) -> Any:
@@ -339,10 +361,9 @@ class SweepSpec:
         if isinstance(u, bool) or not isinstance(u, (int, float)) or not (0.0 <= u < 1.0):
             raise ParameterError("sweep.gripper_uncertainty", u, "[0, 1) (a relative half-width, 0.2 = +-20 %)")
         object.__setattr__(self, "gripper_uncertainty", float(u))
-        axes = tuple(self.axes)
+        axes = tuple(_typed_values(a, _check_axis_path(a.path)) for a in self.axes)
         seen = set()
         for a in axes:
-            _check_axis_path(a.path)
             if a.path in seen:
                 raise ConfigError(f"sweep axis {a.path!r} given twice")
             seen.add(a.path)
@@ -538,7 +559,7 @@ def load_sweep_config(path: str | Path) -> dict[str, Any]:
                 raise ConfigError(f"{name}: empty list of values")
             if not all(isinstance(v, (int, float, str, bool)) for v in spec):
                 raise ConfigError(f"{name}: values must be numbers, strings or booleans")
-            vals = tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in spec)
+            vals = tuple(spec)  # typed by the field in SweepSpec
         elif isinstance(spec, Mapping):
             bad = sorted(set(spec) - {"start", "stop", "count", "log"})
             missing = sorted({"start", "stop", "count"} - set(spec))
@@ -568,7 +589,8 @@ def _schema(spec: SweepSpec) -> Any:
     cols += [(f"workpiece.{f}", pa.float64()) for f in _WP_FIELDS]
     cols += [(f"gripper.{f}", pa.float64()) for f in _GRIPPER_FIELDS]
     cols += [("sensor.noise_std_N", pa.float64()), ("simulation.sample_period_s", pa.float64())]
-    cols += [(a.path, pa.string() if a.is_text else pa.float64()) for a in spec.extra_columns()]
+    cols += [(a.path, pa.string() if a.is_text else pa.int64() if a.is_int else pa.float64())
+             for a in spec.extra_columns()]
     cols += [(m, pa.float64()) for m in METRIC_NAMES]
     cols += [(c, pa.float64()) for c in _EST_COLUMNS]
     cols += [("k_w_err_pct", pa.float64()), ("b_w_err_pct", pa.float64()), ("ident_err_pct", pa.float64()),
@@ -635,9 +657,10 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
         blk_axes = {x.path for x in spec._blocks[chunk.block].axes}
         if a.path in blk_axes:
             vals = [spec.case_values(chunk.block, int(j))[0][a.path] for j in samples]
-            cols[a.path] = [str(v) for v in vals] if a.is_text else np.array(vals, dtype=float)
-        else:
-            cols[a.path] = [None] * n if a.is_text else np.full(n, np.nan)
+            cols[a.path] = ([str(v) for v in vals] if a.is_text else np.array(vals, dtype=np.int64) if a.is_int
+                            else np.array(vals, dtype=float))
+        else:  # an axis of another controller's or estimator's block
+            cols[a.path] = [None] * n if a.is_text or a.is_int else np.full(n, np.nan)
     for k, m in enumerate(METRIC_NAMES):
         cols[m] = res.metrics[:, k]
     for k, c in enumerate(_EST_COLUMNS):
