@@ -136,6 +136,13 @@ def _settling_time(y: np.ndarray, y_start: float, dinf: float, Ts: float, thresh
     return np.nan
 
 
+@numba.njit(cache=True, inline="always")
+def _advance(m: int, step: int, n: int) -> int:
+    # The next phase index (m + step) mod n, for 0 <= m, step < n.
+    m += step
+    return m - n if m >= n else m
+
+
 @numba.njit(cache=True)
 def _dft_bin(x: np.ndarray, mean: float, k: int, cos_t: np.ndarray, sin_t: np.ndarray) -> tuple[float, float]:
     # X_k of (x - mean), X_k = sum_j d_j exp(-2 pi i j k / n); phase index (j*k) mod n kept incrementally.
@@ -147,9 +154,7 @@ def _dft_bin(x: np.ndarray, mean: float, k: int, cos_t: np.ndarray, sin_t: np.nd
         d = x[j] - mean
         re += d * cos_t[m]
         im -= d * sin_t[m]
-        m += k
-        if m >= n:
-            m -= n
+        m = _advance(m, k, n)
     return re, im
 
 
@@ -172,18 +177,10 @@ def _dft_bins4(x: np.ndarray, mean: float, k: int, cos_t: np.ndarray, sin_t: np.
         i2 -= d * sin_t[m2]
         r3 += d * cos_t[m3]
         i3 -= d * sin_t[m3]
-        m0 += k
-        if m0 >= n:
-            m0 -= n
-        m1 += k + 1
-        if m1 >= n:
-            m1 -= n
-        m2 += k + 2
-        if m2 >= n:
-            m2 -= n
-        m3 += k + 3
-        if m3 >= n:
-            m3 -= n
+        m0 = _advance(m0, k, n)
+        m1 = _advance(m1, k + 1, n)
+        m2 = _advance(m2, k + 2, n)
+        m3 = _advance(m3, k + 3, n)
     return r0, i0, r1, i1, r2, i2, r3, i3
 
 
@@ -207,9 +204,7 @@ def _low_part(re_l: np.ndarray, im_l: np.ndarray, j: int, n: int, cos_t: np.ndar
     s = 0.0
     m = 0
     for i in range(re_l.size):
-        m += j  # m = (j * (i + 1)) mod n
-        if m >= n:
-            m -= n
+        m = _advance(m, j, n)  # m = (j * (i + 1)) mod n
         s += re_l[i] * cos_t[m] - im_l[i] * sin_t[m]
     return s
 
@@ -309,18 +304,10 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
         m2 = 0
         m3 = 0
         for i in range(klow):
-            m0 += j
-            if m0 >= n:
-                m0 -= n
-            m1 += j + 1
-            if m1 >= n:
-                m1 -= n
-            m2 += j + 2
-            if m2 >= n:
-                m2 -= n
-            m3 += j + 3
-            if m3 >= n:
-                m3 -= n
+            m0 = _advance(m0, j, n)
+            m1 = _advance(m1, j + 1, n)
+            m2 = _advance(m2, j + 2, n)
+            m3 = _advance(m3, j + 3, n)
             s0 += re_l[i] * cos_t[m0] - im_l[i] * sin_t[m0]
             s1 += re_l[i] * cos_t[m1] - im_l[i] * sin_t[m1]
             s2 += re_l[i] * cos_t[m2] - im_l[i] * sin_t[m2]
