@@ -249,9 +249,11 @@ def test_sweep_toml_integer_field(tmp_path):
     assert (df[df["sensor.delay_samples"] == 3]["overshoot_pct"].to_numpy()
             > df[df["sensor.delay_samples"] == 0]["overshoot_pct"].to_numpy()).all()
     bad = tmp_path / "bad.toml"
-    bad.write_text('[sweep.grid]\n"sensor.delay_samples" = [0, 1.5]\n')
-    with pytest.raises(ConfigError, match="not an integer"):
-        SweepSpec(**load_sweep_config(bad))
+    for vals in ("[0, 1.5]", "[nan]", "[inf]", '["two"]', "[true]"):
+        bad.write_text(f'[sweep.grid]\n"sensor.delay_samples" = {vals}\n')
+        with pytest.raises(ConfigError, match="not an integer"):
+            SweepSpec(**load_sweep_config(bad))
+    assert SweepSpec(axes=(Axis("sensor.delay_samples", (2.0, np.int64(1))),)).axes[0].values == (2, 1)
 
 
 @pytest.mark.parametrize(("text", "match"), [

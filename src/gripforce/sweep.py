@@ -225,7 +225,9 @@ def _typed_values(a: Axis, f: dataclasses.Field) -> Axis:
     if kind == "int":
         vals = []
         for v in a.values:
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or v != int(v):
+            whole = isinstance(v, (int, np.integer)) or (isinstance(v, (float, np.floating)) and math.isfinite(v)
+                                                         and v == int(v))
+            if isinstance(v, bool) or not whole:
                 raise ConfigError(f"sweep axis {a.path!r}: {v!r} is not an integer ({a.path} is an integer field)")
             vals.append(int(v))
         return Axis(a.path, tuple(vals))
