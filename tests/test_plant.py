@@ -282,6 +282,18 @@ def test_expm_vs_scipy_on_plant_matrices(make_case, seed):
         assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want)), Ts
 
 
+@pytest.mark.parametrize("Ts", [1e-4, 1e-3, 1e-2])
+def test_expm_elementwise_on_a_stiff_plant(Ts):
+    # A very stiff, heavily damped workpiece (k_w = 1e6 N/m, b_w = 1e4 N s/m): Ad and Bd have entries many orders
+    # of magnitude apart, and each of them must be accurate, not just the largest (scipy as the reference).
+    p = Plant(workpiece=Workpiece(m_w=0.1, k_w=1e6, b_w=1e4))
+    big = np.zeros((5, 5))
+    big[:4, :4] = p.A * Ts
+    big[:4, 4] = p.B * Ts
+    want = scipy.linalg.expm(big)
+    np.testing.assert_allclose(expm(big), want, rtol=1e-11, atol=1e-15 * np.max(np.abs(want)))
+
+
 def test_expm_vs_scipy_random_and_bad_input():
     rng = np.random.default_rng(5)
     for _ in range(200):
@@ -293,6 +305,12 @@ def test_expm_vs_scipy_random_and_bad_input():
         expm(np.zeros((2, 3)))
     with pytest.raises(ValueError, match="finite"):
         expm(np.array([[np.nan]]))
+    with pytest.raises(ValueError, match="overflow"):  # its powers overflow: an error, not an endless loop
+        expm(np.array([[1e40]]))
+    with pytest.raises(ValueError, match="overflow"):  # e^800 is beyond double precision
+        expm(np.array([[800.0]]))
+    with pytest.raises(ValueError, match="real"):
+        expm(np.array([[1j]]))
 
 
 @pytest.mark.parametrize("Ts", [1e-4, 1e-3])

@@ -208,6 +208,37 @@ def test_serial_and_parallel_kernels_and_threads_agree() -> None:
     assert par.termination_names().count("completed") >= 6  # a delay may saturate vss-ao: that is a result too
 
 
+def test_run_case_takes_strided_and_read_only_arrays() -> None:
+    """The loop's borrowed views are only for C-contiguous, writable arrays; others are used as they are."""
+    from gripforce import engine
+    from gripforce.noise import case_seed
+    from gripforce.simulate import pack_cases, protocol_arrays
+
+    sc = Scenario(controller="vss-ao", sensor=Sensor(noise_std_N=0.01, seed=1))
+    packed = pack_cases([sc])
+    pa = protocol_arrays(sc.protocol, sc.sample_period_s)
+
+    def run(shape, ep):
+        trace = np.empty((pa.n, engine.N_SIG))
+        metrics = np.empty(engine.N_METRICS)
+        est_out = np.empty(engine.N_EST_OUT)
+        engine.run_case(packed.Ad[0], packed.Bd[0], packed.C[0], packed.est_kind, ep, packed.es0[0].copy(),
+                        packed.ctrl_kind, packed.cp[0], packed.cs0[0].copy(), pa.mode, pa.u_open, shape,
+                        pa.shape_dot, pa.adapt, 10.0, 0.01, 0.0, 0, case_seed(1, 0), 24.0, sc.sample_period_s, 1e3,
+                        2000, pa.k_force, True, trace, metrics, est_out)
+        return trace, metrics
+
+    ref_trace, ref_metrics = run(np.ascontiguousarray(pa.shape), packed.ep[0].copy())
+    strided_shape = np.repeat(pa.shape, 2)[::2]  # the same values, every other element of a buffer
+    strided_ep = np.repeat(packed.ep[0], 2)[::2]
+    read_only_ep = packed.ep[0].copy()
+    read_only_ep.flags.writeable = False
+    for shape, ep in ((strided_shape, packed.ep[0].copy()), (pa.shape.copy(), strided_ep), (pa.shape, read_only_ep)):
+        trace, metrics = run(shape, ep)
+        np.testing.assert_array_equal(trace, ref_trace)
+        np.testing.assert_array_equal(metrics, ref_metrics)
+
+
 def test_plain_python_mode_matches_the_compiled_loop() -> None:
     """With NUMBA_DISABLE_JIT=1 the same source runs as plain Python (for debugging): same u, to rounding."""
     import os

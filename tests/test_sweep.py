@@ -212,6 +212,16 @@ def test_in_process_modes_bit_identical():
     if len(os.sched_getaffinity(0)) > 1:
         assert many.manifest["timing"]["backend"]["mode"] == "chunk per thread"
     _assert_same(one.to_dataframe(), many.to_dataframe())
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)  # the user's limit holds for the chunk threads too
+    try:
+        limited = sweep(NOISY, chunk_size=2, **kw)
+    finally:
+        numba.set_num_threads(before)
+    assert limited.manifest["timing"]["backend"]["threads"] == 1
+    _assert_same(limited.to_dataframe(), one.to_dataframe())
 
 
 def test_sweep_toml(tmp_path):

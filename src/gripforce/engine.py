@@ -88,8 +88,12 @@ def _borrow(a: np.ndarray) -> np.ndarray:
 
 @overload(_borrow, inline="always")
 def _borrow_compiled(a):
-    def impl(a):
-        return numba.carray(_data_pointer(a), a.shape)
+    if isinstance(a, types.Array) and a.layout == "C" and a.mutable:
+        def impl(a):
+            return numba.carray(_data_pointer(a), a.shape)
+    else:  # carray assumes C order and makes a writable view: anything else is used as it is
+        def impl(a):
+            return a
 
     return impl
 

@@ -5,6 +5,7 @@ State ``x_p = [x_r, x_w, dx_r/dt, dx_w/dt]`` [m, m, m/s, m/s], input ``u`` [V], 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
@@ -100,6 +101,8 @@ def _expm(M: np.ndarray) -> np.ndarray:
     d8 = _norm1(M8) ** (1.0 / 8.0)
     d10 = _norm1(M10) ** (1.0 / 10.0)
     eta = min(max(d6, d8), max(d8, d10))
+    if not math.isfinite(eta):  # the powers overflowed: beyond double range (the wrapper raises)
+        return np.full((n, n), np.nan)
     s = 0
     while eta > _THETA13:
         eta *= 0.5
@@ -129,8 +132,10 @@ def _expm(M: np.ndarray) -> np.ndarray:
     for i in range(n):
         for j in range(n):
             V[i, j] += b[6] * A6[i, j] + b[4] * A4[i, j] + b[2] * A2[i, j] + (b[0] if i == j else 0.0)
-    P = V - U
-    E = _solve(P, V + U)
+    # E = (V - U)^-1 (V + U); the two commute, so solve the transposed system: row pivoting on (V - U)^T (a
+    # division from the right) keeps the small entries of the plant's E accurate where pivoting on V - U
+    # lost up to 1e-7 of them relative to scipy.
+    E = _solve((V - U).T.copy(), (V + U).T.copy()).T.copy()
     for _ in range(s):
         _matmul(E, E, T)
         E, T = T, E
@@ -144,12 +149,18 @@ def expm(M: np.ndarray) -> np.ndarray:
     OpenBLAS, whose worker threads then wake and busy-wait on the cores the simulation kernels run on (a
     256-case batch run next to another thread's set-up took up to 1.9x as long).
     """
+    if np.iscomplexobj(M):
+        raise ValueError("expm takes a real matrix")
     M = np.ascontiguousarray(M, dtype=np.float64)
     if M.ndim != 2 or M.shape[0] != M.shape[1]:
         raise ValueError(f"expm needs a square matrix, got shape {M.shape}")
     if not np.all(np.isfinite(M)):
         raise ValueError("expm needs a finite matrix")
-    return _expm(M)
+    E = _expm(M)
+    if not np.all(np.isfinite(E)):
+        raise ValueError(f"expm failed for this matrix (1-norm {np.abs(M).sum(axis=0).max():.3g}): its powers or "
+                         "its exponential overflow double precision")
+    return E
 
 
 def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:

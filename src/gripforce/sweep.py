@@ -679,21 +679,27 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
 # ----------------------------------------------------------------------------------------- file helpers
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:  # an interrupted write leaves nothing (a SIGKILL's temporary is cleaned on resume)
+        tmp.unlink(missing_ok=True)
 
 
 def _atomic_write_table(table: Any, path: Path) -> None:
     import pyarrow.parquet as pq
 
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp)
-    with open(tmp, "rb+") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        pq.write_table(table, tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _clean_temporaries(d: Path) -> None:
@@ -806,7 +812,7 @@ def _run_chunks_in_process(spec: SweepSpec, todo: Sequence[Chunk], traces_for: C
     """
     import numba
 
-    n = max(1, min(_cpu_count(), int(numba.config.NUMBA_NUM_THREADS)))
+    n = max(1, min(_cpu_count(), int(numba.get_num_threads())))  # honours numba.set_num_threads
     if n == 1 or len(todo) < n:
         for ch in todo:
             table, tr = run_chunk(spec, ch, traces_for(ch))
@@ -823,9 +829,10 @@ def _run_chunks_in_process(spec: SweepSpec, todo: Sequence[Chunk], traces_for: C
             while pending:
                 finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    ch = pending.pop(f)
+                    ch = pending[f]
                     table, tr = f.result()
                     on_done(ch, table, tr)
+                    del pending[f]  # only once written: an interruption inside on_done writes it again below
                     nxt = next(it, None)
                     if nxt is not None:
                         pending[pool.submit(run_chunk, spec, nxt, traces_for(nxt), 1)] = nxt
