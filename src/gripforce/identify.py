@@ -63,6 +63,16 @@ _SHORTCUTS = {"k_w": ("workpiece", "k_w"), "b_w": ("workpiece", "b_w"), "m_w": (
               "sample_period_s": ("simulation", "sample_period_s")}
 
 
+def _log_time_axes(ax: Any, title: str, legend: bool = False, ncol: int = 1) -> None:
+    """Log-log axes against time, titled, with an optional legend."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_title(title)
+    if legend:
+        ax.legend(fontsize=7, ncol=ncol)
+
+
 def _rel(est: np.ndarray, true: float) -> np.ndarray:
     return np.abs(np.asarray(est, dtype=float) - true) / abs(true)
 
@@ -264,37 +274,22 @@ class IdentificationResult:
             v = np.where(tr[:, col] > 0, tr[:, col], np.nan)
             ax.plot(t_pos, v, color=f"C{j}", lw=1.0, label=f"{name} {label}")
             ax.axhline(true, color=f"C{j}", ls="--", lw=0.8, label=f"{name} true")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("time [s]")
-        ax.set_title("workpiece estimates")
-        ax.legend(fontsize=7)
+        _log_time_axes(ax, "workpiece estimates", legend=True)
         ax = axes[0, 1]
         with np.errstate(invalid="ignore", divide="ignore"):
             ax.plot(t_pos, _rel(tr[:, 2], wp.k_w), label="k_w")
             ax.plot(t_pos, _rel(tr[:, 1], wp.b_w), label="b_w")
         ax.axhline(TOLERANCE, color="k", ls=":", lw=0.8, label="1 %")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("time [s]")
-        ax.set_title("relative error of k_w, b_w")
-        ax.legend(fontsize=7)
+        _log_time_axes(ax, "relative error of k_w, b_w", legend=True)
         ax = axes[1, 0]
         with np.errstate(invalid="ignore", divide="ignore"):
             for i, c in enumerate(_THETA_COLS):
                 ax.plot(t_pos, np.abs(th[:, i] - self.theta_true[i]) / abs(self.theta_true[i]), lw=0.8,
                         label=c.replace("_hat", ""))
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("time [s]")
-        ax.set_title("|θ̂_i − θ_i| / |θ_i|")
-        ax.legend(fontsize=7, ncol=2)
+        _log_time_axes(ax, "|θ̂_i − θ_i| / |θ_i|", legend=True, ncol=2)
         ax = axes[1, 1]
         ax.plot(t_pos, np.abs(self.signals["e1_N"]), lw=0.6, color="C3")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("time [s]")
-        ax.set_title("|e1| = |x̂1 − y| [N]")
+        _log_time_axes(ax, "|e1| = |x̂1 − y| [N]")
         sc = self.scenario
         fig.suptitle(f"identify: {self.estimator}, k_w = {wp.k_w:g} N/m, b_w = {wp.b_w:g} N·s/m, "
                      f"noise {sc.sensor.noise_std_N:g} N, Ts = {sc.sample_period_s:g} s — {self.termination}",
