@@ -2,8 +2,12 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
-from gripforce.params import HARD, KNOWN_BOX, SOFT, Box, Gripper, Workpiece
-from gripforce.plant import Plant
+from gripforce import _cache
+
+_cache.configure()  # before any compiled function is defined: numba's cache is keyed to this source
+
+from gripforce.params import HARD, KNOWN_BOX, SOFT, Box, Gripper, Workpiece  # noqa: E402
+from gripforce.plant import Plant  # noqa: E402
 
 try:
     __version__ = version("gripforce")

@@ -38,10 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from gripforce import engine
 from gripforce.canonical import canonical_from_workpiece, tf_from_canonical
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.params import Gripper
+from gripforce.sim import engine
 
 __all__ = ["CONVERGED_CRITERION", "EXCITATIONS", "IdentificationResult", "identify", "workpieces_from_thetas"]
 
@@ -378,7 +378,7 @@ def identify(scenario: Any = None, *, duration_s: float = 1.0, excitation: str |
     tr = batch.traces[0, :n]
     signals = {name: tr[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS) if name in _KEPT}
     term = engine.TERMINATIONS[int(batch.termination[0])]
-    e = batch.estimates[0]
+    e = np.concatenate([batch.estimates["workpiece"][0], batch.estimates["theta"][0]])
     theta_hat = e[3:].copy()
     if term == "estimator_diverged" or not np.all(np.isfinite(theta_hat)):
         theta_hat = np.full(8, np.nan)

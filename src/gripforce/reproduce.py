@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from gripforce.controllers import CONTROLLERS
+from gripforce.controllers import names as controller_names
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import HARD, SOFT
 from gripforce.simulate import Scenario, SimulationResult, simulate
@@ -18,7 +18,7 @@ WORKPIECES = {"soft": SOFT, "hard": HARD}
 def run_all() -> dict[tuple[str, str], SimulationResult]:
     """Every controller on the soft and hard workpieces, reference protocol, noise-free."""
     out = {}
-    for ctrl in CONTROLLERS:
+    for ctrl in controller_names():
         for label, wp in WORKPIECES.items():
             out[(ctrl, label)] = simulate(scenario=Scenario(controller=ctrl, workpiece=wp))
     return out

@@ -48,8 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from gripforce import controllers as ctl
-from gripforce import estimators as est
+from gripforce import registry
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import KNOWN_BOX, Box, Gripper, Workpiece
@@ -204,13 +203,12 @@ def _check_axis_path(path: str) -> dataclasses.Field:
         if len(parts) != 3:
             raise ConfigError(f"sweep axis {path!r}: expected {sec}.NAME.FIELD")
         if sec == "controller":
-            ctl.check_name(parts[1])
-            cls = ctl.config_type(parts[1])
+            cls = registry.get("controller", parts[1]).config
         else:
-            if parts[1] not in est.CONFIG_TYPES:
-                raise ConfigError(f"sweep axis {path!r}: unknown estimator {parts[1]!r}; "
-                                  f"valid: {', '.join(est.CONFIG_TYPES)}")
-            cls = est.CONFIG_TYPES[parts[1]]
+            valid = [n for n in registry.names("estimator") if n != "none"]
+            if parts[1] not in valid:
+                raise ConfigError(f"sweep axis {path!r}: unknown estimator {parts[1]!r}; valid: {', '.join(valid)}")
+            cls = registry.get("estimator", parts[1]).config
         fields = {f.name: f for f in dataclasses.fields(cls)}
         if parts[2] not in fields:
             raise ConfigError(f"sweep axis {path!r}: unknown field {parts[2]!r}; valid: {', '.join(fields)}")
@@ -350,7 +348,7 @@ class SweepSpec:
         object.__setattr__(self, "base", base)
         ctrls = tuple(self.controllers) or (base.controller,)
         for c in ctrls:
-            ctl.check_name(c)
+            registry.get("controller", c)
         if len(set(ctrls)) != len(ctrls):
             raise ConfigError(f"controller listed twice in {', '.join(ctrls)}")
         object.__setattr__(self, "controllers", ctrls)
@@ -605,10 +603,10 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
     """Simulate one chunk; returns ``(pyarrow.Table, traces or None)``. Runs on a Dask worker too."""
     import pyarrow as pa
 
-    from gripforce import engine
     from gripforce.canonical import canonical_from_tf
-    from gripforce.noise import case_seed
     from gripforce.plant import Plant
+    from gripforce.sim.engine import TERMINATIONS
+    from gripforce.sim.noise import case_seed
     from gripforce.simulate import simulate_batch
 
     samples = np.arange(chunk.start, chunk.stop, dtype=np.int64)
@@ -626,7 +624,7 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
     ename = scs[0].estimator
     k_true = np.array([s.workpiece.k_w for s in scs])
     b_true = np.array([s.workpiece.b_w for s in scs])
-    e = res.estimates
+    e = np.concatenate([res.estimates["workpiece"], res.estimates["theta"]], axis=1)
     if ename == "physical":
         k_err = 100.0 * np.abs(e[:, 2] - k_true) / k_true
         b_err = 100.0 * np.abs(e[:, 1] - b_true) / np.where(b_true > 0, b_true, np.nan)
@@ -670,7 +668,7 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
     cols["k_w_err_pct"] = k_err
     cols["b_w_err_pct"] = b_err
     cols["ident_err_pct"] = ident
-    cols["termination"] = [engine.TERMINATIONS[int(t)] for t in res.termination]
+    cols["termination"] = [TERMINATIONS[int(t)] for t in res.termination]
     cols["steps"] = res.steps.astype(np.int64)
     table = pa.Table.from_pydict(cols, schema=_schema(spec))
     return table, (res.traces if n_traces > 0 else None)
@@ -1161,7 +1159,7 @@ def _sweep_into(spec: SweepSpec, d: Path, *, chunk_size: int | None, resume: boo
         if tr is not None and len(tr):
             import pyarrow as pa
 
-            from gripforce.engine import TRACE_SIGNALS
+            from gripforce.sim.engine import TRACE_SIGNALS
 
             Ts = spec.scenario(ch.block, ch.start).sample_period_s
             for i in range(tr.shape[0]):

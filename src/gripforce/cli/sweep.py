@@ -14,7 +14,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gripforce.cli import UsageError, _float, print_json, scenario_from_args
+from gripforce.cli.common import float_arg as _float
+from gripforce.cli.common import print_json, scenario_from_args
+from gripforce.errors import UsageError
 
 __all__ = ["register"]
 

@@ -8,7 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from gripforce.cli import UsageError, _float, add_scenario_flags, check_plot_path, print_json, scenario_from_args
+from gripforce.cli.common import add_scenario_flags, check_plot_path, print_json, scenario_from_args
+from gripforce.cli.common import float_arg as _float
+from gripforce.errors import UsageError
 
 __all__ = ["register"]
 
@@ -32,8 +34,10 @@ def _fmt(v: float | None, spec: str = ".6g") -> str:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from gripforce.estimators import ESTIMATORS
+    from gripforce.estimators import names
     from gripforce.identify import identify
+
+    ESTIMATORS = tuple(n for n in names() if n != "none")
 
     check_plot_path(args.plot)
     for flag, value in (("--duration", args.duration), ("--ts", args.ts), ("--noise-std", args.noise_std)):

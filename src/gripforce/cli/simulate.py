@@ -6,7 +6,9 @@ import argparse
 import math
 from typing import Any
 
-from gripforce.cli import UsageError, _float, add_scenario_flags, check_plot_path, print_json, scenario_from_args
+from gripforce.cli.common import add_scenario_flags, check_plot_path, print_json, scenario_from_args
+from gripforce.cli.common import float_arg as _float
+from gripforce.errors import UsageError
 from gripforce.scenario import check_writable_dir
 
 __all__ = ["register"]

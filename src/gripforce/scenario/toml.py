@@ -1,4 +1,4 @@
-"""Scenario files: TOML read with a schema that rejects unknown keys, wrong types and bad values.
+"""TOML for scenario files: read with a schema that rejects unknown keys, wrong types and bad values.
 
 A scenario file has one table per configuration section, each with exactly the field names of the matching
 dataclass::

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from gripforce.cli import UsageError, add_scenario_flags, scenario_from_args
+from gripforce.cli.common import add_scenario_flags, scenario_from_args
+from gripforce.errors import UsageError
 from gripforce.scenario import check_writable_dir
 
 __all__ = ["register"]
@@ -32,12 +33,9 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 
 
 def register(sub: Any) -> None:
-    from gripforce.codegen import SUPPORTED_CONTROLLERS, SUPPORTED_ESTIMATORS
-
     p = sub.add_parser("codegen", help="generate dependency-free C99 for the estimator and controller",
-                       description="Generate gripforce_ctrl.h, gripforce_ctrl.c and example_main.c. Supported "
-                                   f"controllers: {', '.join(SUPPORTED_CONTROLLERS)}; estimators: "
-                                   f"{', '.join(SUPPORTED_ESTIMATORS)}.")
+                       description="Generate gripforce_ctrl.h, gripforce_ctrl.c and example_main.c for any "
+                                   "registered controller and estimator.")
     add_scenario_flags(p)
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
     p.add_argument("--float", action="store_true", help="single-precision arithmetic (small MCUs)")

@@ -1,0 +1,83 @@
+"""Batch and single simulation: pack, run the compiled engine, return results."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from gripforce import _cache
+from gripforce.errors import ConfigError
+from gripforce.metrics import METRIC_NAMES, N_METRICS
+from gripforce.scenario.types import Scenario
+from gripforce.sim import engine
+from gripforce.sim.case import pack_batch
+from gripforce.sim.protocol import protocol_arrays
+from gripforce.sim.results import BatchResult, SimulationResult
+
+__all__ = ["simulate", "simulate_batch"]
+
+
+def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | None = None, seed: int | None = None,
+                   n_traces: int = 0, excitation: np.ndarray | None = None, parallel: bool = True) -> BatchResult:
+    """Simulate many scenarios in one compiled call.
+
+    The scenarios must share controller, estimator, sample period and protocol. Case ``i`` draws its noise
+    from the stream of ``(seed, case_index[i])``; ``seed`` defaults to the first scenario's sensor seed and
+    ``case_index`` to ``0..n-1``. ``parallel=False`` runs the cases on the calling thread (without the GIL),
+    so that several threads can each run a batch at once; the results are the same bits either way.
+    """
+    if len(scenarios) == 0:
+        raise ConfigError("simulate_batch needs at least one scenario")
+    first = scenarios[0]
+    pa = protocol_arrays(first.protocol, first.sample_period_s, excitation)
+    b = pack_batch(scenarios, pa, case_index=case_index, seed=seed)
+    nc = len(scenarios)
+    n_tr = min(int(n_traces), nc)
+    out = engine.Outputs(trace=np.empty((n_tr, pa.n, engine.N_SIG)), metrics=np.empty((nc, N_METRICS)),
+                         termination=np.empty(nc, dtype=np.int8), steps=np.empty(nc, dtype=np.int64))
+    # A single case runs on the calling thread: starting the thread pool costs more than the case.
+    kernel = engine.run_batch if parallel and nc > 1 else engine.run_batch_serial
+    key = f"{kernel.__name__}:{first.estimator}:{first.controller}"
+    _cache.compiling_notice(key, f"the simulation kernel for {first.controller} with estimator {first.estimator}")
+    kernel(b, out)
+    _cache.compiled(key)
+    return BatchResult(metrics=out.metrics, termination=out.termination, steps=out.steps, estimates=b.eo,
+                       traces=out.trace)
+
+
+def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None = None, **changes: Any
+             ) -> SimulationResult:
+    """Simulate one scenario with full traces.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        The base scenario (default: the reference protocol, ``vss-ao`` with the physical estimator, soft
+        workpiece).
+    excitation : ndarray, optional
+        A user-given identification input [V], one value per sample of the identification phase.
+    **changes
+        Scenario fields to replace, e.g. ``workpiece=HARD, controller="vss"``.
+    """
+    if scenario is not None and not isinstance(scenario, Scenario):
+        raise ConfigError(f"simulate(scenario=...) must be a Scenario, got {type(scenario).__name__}")
+    sc = (scenario or Scenario()).replace(**changes) if changes else (scenario or Scenario())
+    batch = simulate_batch([sc], n_traces=1, excitation=excitation)
+    Ts = sc.sample_period_s
+    tr = batch.traces[0]
+    signals = {name: tr[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS)}
+    metrics = {name: float(v) for name, v in zip(METRIC_NAMES, batch.metrics[0], strict=True)}
+    wp = batch.estimates["workpiece"][0]
+    has_wp = bool(np.all(np.isfinite(wp)))
+    identified: dict[str, float | None] = {
+        "k_w": float(wp[2]) if has_wp else None,
+        "b_w": float(wp[1]) if has_wp else None,
+        "m_w": float(wp[0]) if has_wp else None,
+    }
+    n = tr.shape[0]
+    return SimulationResult(scenario=sc, time_s=np.arange(n) * Ts, signals=signals, metrics=metrics,
+                            termination=engine.TERMINATIONS[int(batch.termination[0])], steps=int(batch.steps[0]),
+                            identified=identified, theta_hat=batch.estimates["theta"][0].copy(),
+                            k_force=int(round(sc.protocol.identification_s / Ts)))

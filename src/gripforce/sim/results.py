@@ -1,0 +1,112 @@
+"""Results of simulations: labelled signals, metrics, and the files they are saved to."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gripforce.errors import ConfigError
+from gripforce.scenario.toml import json_safe
+from gripforce.scenario.types import Scenario
+from gripforce.sim.engine import TERMINATIONS
+
+__all__ = ["BatchResult", "SimulationResult"]
+
+
+def _version() -> str:
+    from gripforce import __version__
+
+    return __version__
+
+
+@dataclass
+class SimulationResult:
+    """One simulated case: labelled signals, metrics, termination and identified workpiece."""
+
+    scenario: Scenario
+    time_s: np.ndarray
+    signals: dict[str, np.ndarray]
+    metrics: dict[str, float]
+    termination: str
+    steps: int
+    identified: dict[str, float | None]
+    theta_hat: np.ndarray
+    k_force: int
+
+    def to_dataframe(self) -> Any:
+        """The trace as a ``pandas.DataFrame`` indexed by time [s] (requires pandas)."""
+        import pandas as pd
+
+        df = pd.DataFrame({"t_s": self.time_s, **self.signals})
+        return df.set_index("t_s")
+
+    def summary(self) -> dict[str, Any]:
+        """The ``gripforce simulate --json`` object."""
+        out: dict[str, Any] = {"controller": self.scenario.controller, "estimator": self.scenario.estimator,
+                               "termination": self.termination}
+        out.update(self.metrics)
+        out.update(self.identified)
+        return out
+
+    def plot(self, path: str | Path | None = None) -> Any:
+        """Force against reference and the control input; saved to ``path`` if given (requires matplotlib)."""
+        from gripforce.plotting import plot_result
+
+        return plot_result(self, path)
+
+    def save(self, out_dir: str | Path, formats: Sequence[str] = ("csv", "parquet")) -> list[Path]:
+        """Write the trace (CSV and/or Parquet), ``metrics.json`` and ``scenario.toml`` into ``out_dir``."""
+        try:
+            return self._save(Path(out_dir), formats)
+        except OSError as exc:
+            raise ConfigError(f"cannot write results into {str(out_dir)!r}: {exc.strerror or exc} "
+                              f"({exc.filename})") from None
+
+    def _save(self, out_dir: Path, formats: Sequence[str]) -> list[Path]:
+        d = out_dir
+        d.mkdir(parents=True, exist_ok=True)
+        written = []
+        df = self.to_dataframe()
+        meta = {"gripforce_version": _version(), "scenario": self.scenario.to_dict()}
+        if "csv" in formats:
+            p = d / "trace.csv"
+            with p.open("w", encoding="utf-8") as fh:
+                fh.write(f"# gripforce {_version()}; scenario in scenario.toml\n")
+                df.to_csv(fh)
+            written.append(p)
+        if "parquet" in formats:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.Table.from_pandas(df)
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                                   b"gripforce": json.dumps(meta).encode()})
+            p = d / "trace.parquet"
+            pq.write_table(table, p)
+            written.append(p)
+        p = d / "metrics.json"
+        p.write_text(json.dumps({**json_safe(self.summary()), **meta}, indent=2, allow_nan=False) + "\n")
+        written.append(p)
+        p = d / "scenario.toml"
+        p.write_text(self.scenario.to_toml(header=f"gripforce {_version()} scenario"))
+        written.append(p)
+        return written
+
+
+@dataclass
+class BatchResult:
+    """Metrics of many cases (no traces unless asked for), with each case's final estimate."""
+
+    metrics: np.ndarray  # (nc, N_METRICS), columns METRIC_NAMES
+    termination: np.ndarray  # (nc,) int8 index into TERMINATIONS
+    steps: np.ndarray
+    estimates: np.ndarray  # (nc,) estimator output records at the end (gripforce.estimators.base.OUTPUT)
+    traces: np.ndarray  # (n_trace, N, N_SIG)
+
+    def termination_names(self) -> list[str]:
+        return [TERMINATIONS[int(t)] for t in self.termination]
