@@ -6,7 +6,7 @@ Equality is checked two ways:
   the simulator's own measured force samples ``y_meas_N`` (noise included), its open-loop input and its
   reference; the returned ``u[k]`` must equal ``simulate(...).signals["u_V"]`` within 1e-9 V.
 * **example program, closed loop.** ``example_main.c`` closes the loop with its own baked ZOH plant and
-  reproduces the simulator's noise stream (``gripforce.noise``); its force and input traces must equal the
+  reproduces the simulator's noise stream (``gripforce.sim.noise``); its force and input traces must equal the
   simulator's.
 
 Single precision is compared in closed loop (float controller, double plant in ``example_main.c``) with the

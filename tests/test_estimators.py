@@ -7,7 +7,7 @@ Where the references come from:
   (augmented) continuous system: u is held between samples, so the sampled response is exact;
 - the thresholds (1e-4 for rls, 0.1 % and 1 % for physical, "3 s" for the paper's law) are the issue's
   acceptance criteria (issue #3), the expected orders (4 for the corrected hold, 2 for the plain first-order
-  hold) come from the hold's design (estimators/_kernel.py docstring; spec §4.3 "Discretisation bias").
+  hold) come from the hold's design (estimators/bank.py docstring; spec §4.3 "Discretisation bias").
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import scipy.linalg
 
 from gripforce.canonical import tf_from_canonical, workpiece_from_tf
 from gripforce.estimators import Estimator, PaperConfig, build_estimator
-from gripforce.estimators import _kernel as K
 from gripforce.identify import _time_to_tol, identify, workpieces_from_thetas
 from gripforce.params import HARD, SOFT, Gripper, Workpiece
 from gripforce.simulate import Protocol, Scenario, Sensor, simulate_batch
@@ -66,7 +65,7 @@ def run_filters(ref, Ts: float, T: float, *, foh: bool = False, wp: Workpiece = 
     spec = build_estimator("rls", sample_period_s=Ts)
     if foh:
         ep = spec.params.copy()
-        ep[K.P_GC:K.P_GC + 4] = 0.0  # no curvature correction: plain first-order hold on y
+        ep["gc"] = 0.0  # no curvature correction: plain first-order hold on y
         spec = dataclasses.replace(spec, params=ep)
     est = Estimator(spec)
     n = int(round(T / Ts))
@@ -80,9 +79,9 @@ def run_filters(ref, Ts: float, T: float, *, foh: bool = False, wp: Workpiece = 
     ew = np.empty((n, 4))
     v_scale = np.empty((n, 4))
     for k in range(n):
-        est.update(u[k], float(C @ x[:4]), adapt=False)
-        ev[k] = est.state[K.S_V:K.S_V + 4] - x[4:]
-        ew[k] = est.state[K.S_W:K.S_W + 4] - w
+        est.update(float(C @ x[:4]), u[k], adapt=False)
+        ev[k] = est.output["v"][0] - x[4:]
+        ew[k] = est.output["w"][0] - w
         v_scale[k] = np.abs(x[4:])
         x = Ad @ x + Bd * u[k]
         w = phi * w + h * u[k]
@@ -122,17 +121,17 @@ def test_observer_identity_decays_like_exp_lambda(ref, wp):
     scale = np.zeros(3)
     theta_moved = 0.0
     for k in range(n):
-        est.update(u[k], float(C @ xp))
+        est.update(float(C @ xp), u[k])
         xc = T @ xp  # true canonical state (x_c(0) = 0, so eps_i(0) = xhat_i(0))
         xh = est.x_hat
         th_hat = est.theta
-        v = est.state[K.S_V:K.S_V + 4]
-        w = est.state[K.S_W:K.S_W + 4]
+        v = est.output["v"][0]
+        w = est.output["w"][0]
         resid = xh[1:] - xc[1:] - (th_hat[1:4] - th[1:4]) * v[1:] - (th_hat[5:] - th[5:]) * w[1:]
         expect = x_hat0[1:] * np.exp(-LAM[1:] * k * Ts)
         worst = np.maximum(worst, np.abs(resid - expect))
         scale = np.maximum(scale, np.abs(xc[1:]))
-        theta_moved = max(theta_moved, float(np.max(np.abs(th_hat - est.spec.params[K.P_THNOM:K.P_THNOM + 8])
+        theta_moved = max(theta_moved, float(np.max(np.abs(th_hat - est.built.params["thnom"][0])
                                                     / np.abs(th))))
         xp = Ad @ xp + Bd * u[k]
     assert theta_moved > 0.01  # the estimate really adapted (the identity must hold for any thetahat)
@@ -188,14 +187,14 @@ def _rls_bias(ref, Ts: float, T: float, foh: bool, wp: Workpiece = SOFT) -> floa
     spec = build_estimator("rls", sample_period_s=Ts)
     if foh:
         ep = spec.params.copy()
-        ep[K.P_GC:K.P_GC + 4] = 0.0
+        ep["gc"] = 0.0
         spec = dataclasses.replace(spec, params=ep)
     est = Estimator(spec)
     n = int(round(T / Ts))
     u = multisine_ref(np.arange(n) * Ts)
     x = np.zeros(4)
     for k in range(n):
-        est.update(u[k], float(C @ x))
+        est.update(float(C @ x), u[k])
         x = Ad @ x + Bd * u[k]
     th = theta_true(ref, wp)
     return float(np.max(np.abs(est.theta - th) / np.abs(th)))
@@ -246,8 +245,8 @@ def test_physical_with_noise_whole_box_one_batch():
     scs = [Scenario(controller="vss", estimator="physical", workpiece=w, protocol=proto,
                     sensor=Sensor(noise_std_N=0.01, seed=0)) for w in wps]
     batch = simulate_batch(scs)
-    k_err = np.abs(batch.estimates[:, 2] / np.array([w.k_w for w in wps]) - 1)
-    b_err = np.abs(batch.estimates[:, 1] / np.array([w.b_w for w in wps]) - 1)
+    k_err = np.abs(batch.estimates["workpiece"][:, 2] / np.array([w.k_w for w in wps]) - 1)
+    b_err = np.abs(batch.estimates["workpiece"][:, 1] / np.array([w.b_w for w in wps]) - 1)
     assert np.all(batch.termination == 0)
     assert k_err.max() < 0.01 and b_err.max() < 0.01, (k_err.max(), b_err.max())
 
@@ -279,7 +278,7 @@ def test_paper_default_gain_does_not_diverge_on_box_corners():
                     sensor=Sensor(noise_std_N=0.01)) for w in corners]
     batch = simulate_batch(scs)
     assert np.all(batch.termination == 0)
-    assert np.all(np.isfinite(batch.estimates[:, 3:]))
+    assert np.all(np.isfinite(batch.estimates["theta"]))
 
 
 def test_divergence_is_reported_not_printed():

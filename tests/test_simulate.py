@@ -16,7 +16,7 @@ import scipy.signal
 from gripforce import HARD, SOFT, Plant, Workpiece
 from gripforce.controllers import PIConfig, VSSBLConfig
 from gripforce.errors import ConfigError, ParameterError
-from gripforce.noise import normal_sequence
+from gripforce.sim.noise import normal_sequence
 from gripforce.simulate import (
     Protocol,
     Runner,
@@ -202,7 +202,7 @@ def test_serial_and_parallel_kernels_and_threads_agree() -> None:
         threaded = list(ex.map(lambda _: simulate_batch(scs, n_traces=3, parallel=False), range(2)))
     for r in (ser, *threaded):
         np.testing.assert_array_equal(r.metrics, par.metrics)
-        np.testing.assert_array_equal(r.estimates, par.estimates)
+        assert r.estimates.tobytes() == par.estimates.tobytes()  # records, NaN fields included
         np.testing.assert_array_equal(r.traces, par.traces)
         assert r.termination_names() == par.termination_names()
     assert par.termination_names().count("completed") >= 6  # a delay may saturate vss-ao: that is a result too
@@ -210,31 +210,27 @@ def test_serial_and_parallel_kernels_and_threads_agree() -> None:
 
 def test_run_case_takes_strided_and_read_only_arrays() -> None:
     """The loop's borrowed views are only for C-contiguous, writable arrays; others are used as they are."""
-    from gripforce import engine
-    from gripforce.noise import case_seed
-    from gripforce.simulate import pack_cases, protocol_arrays
+    from gripforce.sim import engine
+    from gripforce.simulate import pack_batch, protocol_arrays
 
     sc = Scenario(controller="vss-ao", sensor=Sensor(noise_std_N=0.01, seed=1))
-    packed = pack_cases([sc])
     pa = protocol_arrays(sc.protocol, sc.sample_period_s)
 
-    def run(shape, ep):
-        trace = np.empty((pa.n, engine.N_SIG))
-        metrics = np.empty(engine.N_METRICS)
-        est_out = np.empty(engine.N_EST_OUT)
-        engine.run_case(packed.Ad[0], packed.Bd[0], packed.C[0], packed.est_kind, ep, packed.es0[0].copy(),
-                        packed.ctrl_kind, packed.cp[0], packed.cs0[0].copy(), pa.mode, pa.u_open, shape,
-                        pa.shape_dot, pa.adapt, 10.0, 0.01, 0.0, 0, case_seed(1, 0), 24.0, sc.sample_period_s, 1e3,
-                        2000, pa.k_force, True, trace, metrics, est_out)
-        return trace, metrics
+    def run(**arrays):
+        b = pack_batch([sc], pa)._replace(**arrays)
+        out = engine.Outputs(trace=np.empty((1, pa.n, engine.N_SIG)), metrics=np.empty((1, 9)),
+                             termination=np.empty(1, dtype=np.int8), steps=np.empty(1, dtype=np.int64))
+        engine.run_batch_serial(b, out)
+        return out.trace, out.metrics
 
-    ref_trace, ref_metrics = run(np.ascontiguousarray(pa.shape), packed.ep[0].copy())
+    ref_trace, ref_metrics = run(shape=np.ascontiguousarray(pa.shape))
     strided_shape = np.repeat(pa.shape, 2)[::2]  # the same values, every other element of a buffer
-    strided_ep = np.repeat(packed.ep[0], 2)[::2]
-    read_only_ep = packed.ep[0].copy()
-    read_only_ep.flags.writeable = False
-    for shape, ep in ((strided_shape, packed.ep[0].copy()), (pa.shape.copy(), strided_ep), (pa.shape, read_only_ep)):
-        trace, metrics = run(shape, ep)
+    read_only_u = pa.u_open.copy()
+    read_only_u.flags.writeable = False
+    b0 = pack_batch([sc], pa)
+    strided_Ad = np.repeat(b0.Ad, 2, axis=0)[::2]
+    for arrays in ({"shape": strided_shape}, {"u_open": read_only_u}, {"Ad": strided_Ad}):
+        trace, metrics = run(**arrays)
         np.testing.assert_array_equal(trace, ref_trace)
         np.testing.assert_array_equal(metrics, ref_metrics)
 

@@ -451,7 +451,7 @@ def test_heatmap_png(tmp_path):
 
 
 def test_core_does_not_import_matplotlib():
-    code = ("import sys, gripforce.sweep, gripforce.cli_sweep, gripforce.cli; gripforce.cli.build_parser(); "
+    code = ("import sys, gripforce.sweep, gripforce.cli.sweep, gripforce.cli; gripforce.cli.build_parser(); "
             "assert 'matplotlib' not in sys.modules, 'matplotlib imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
 

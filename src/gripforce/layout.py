@@ -69,9 +69,10 @@ def field_names(dtype: np.dtype) -> tuple[str, ...]:
 def new_record(dtype: np.dtype, values: Mapping[str, Any] | None = None, *, fill: float = 0.0) -> np.ndarray:
     """A one-element record array of ``dtype``; fields not in ``values`` are ``fill``.
 
-    Unknown names are an error, so a layout change cannot silently drop a value.
+    Unknown names are an error, so a layout change cannot silently drop a value. It is a ``numpy.recarray``, so
+    that plain Python (``NUMBA_DISABLE_JIT=1``) reads and writes its fields by attribute like numba does.
     """
-    rec = np.zeros(1, dtype=dtype)
+    rec = np.zeros(1, dtype=dtype).view(np.recarray)
     if fill != 0.0:
         for name in field_names(dtype):
             rec[name] = fill

@@ -115,6 +115,8 @@ _LOADED = False
 
 
 def _check_dispatcher(obj: Any, what: str) -> None:
+    if numba.config.DISABLE_JIT and callable(obj):  # plain Python: njit returned the function itself
+        return
     if not isinstance(obj, CPUDispatcher):
         raise TypeError(f"{what} must be a numba.njit function, got {type(obj).__name__}")
 

@@ -12,13 +12,16 @@ A new controller is one module that declares its configuration, layouts, ``pack`
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from typing import Any
 
 from gripforce import registry
-from gripforce.controllers import admittance, online, pi, sta, vss, vss_ao, vss_bl
 from gripforce.controllers.base import OUTPUT, ControllerConfig, register, sgn
 
-_BUILTINS = (vss, vss_ao, vss_bl, sta, pi, admittance, online)  # registration (and display) order
+# The built-ins register on import, in this (display) order.
+_BUILTINS = tuple(importlib.import_module(f"gripforce.controllers.{m}")
+                  for m in ("vss", "vss_ao", "vss_bl", "sta", "pi", "admittance", "online"))
+vss, vss_ao, vss_bl, sta, pi, admittance, online = _BUILTINS
 
 VSSConfig = vss.VSSConfig
 VSSAOConfig = vss_ao.VSSAOConfig

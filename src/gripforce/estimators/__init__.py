@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -25,10 +26,13 @@ import numpy as np
 
 from gripforce import registry
 from gripforce.errors import ConfigError, ParameterError
-from gripforce.estimators import none, paper, physical, rls  # built-ins register on import, in this order
 from gripforce.estimators.base import NOMINAL_WORKPIECE, OUTPUT, EstimatorConfig, excitation_scale, register
 from gripforce.layout import field_names
 from gripforce.params import Gripper, Workpiece
+
+# The built-ins register on import, in this (display) order.
+none, paper, rls, physical = (importlib.import_module(f"gripforce.estimators.{m}")
+                              for m in ("none", "paper", "rls", "physical"))
 
 __all__ = [
     "NOMINAL_WORKPIECE",

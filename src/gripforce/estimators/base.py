@@ -90,7 +90,7 @@ def excitation_scale(transfer: Any, sample_freqs_Hz: np.ndarray, amplitude_V: fl
 
 def new_output(values: dict[str, Any] | None = None) -> np.ndarray:
     """A one-element :data:`OUTPUT` record: no estimate (NaN theta and workpiece), zero elsewhere."""
-    out = np.zeros(1, dtype=OUTPUT)
+    out = np.zeros(1, dtype=OUTPUT).view(np.recarray)
     out["theta"] = np.nan
     out["workpiece"] = np.nan
     for name, v in (values or {}).items():

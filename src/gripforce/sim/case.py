@@ -44,7 +44,8 @@ def pack_algorithms(sc: Scenario) -> Packed:
 
 
 def _stack(records: Sequence[np.ndarray]) -> np.ndarray:
-    return np.concatenate(records) if len(records) > 1 else records[0].copy()
+    # A recarray, so that plain Python (NUMBA_DISABLE_JIT=1) reaches the fields by attribute like numba.
+    return (np.concatenate(records) if len(records) > 1 else records[0].copy()).view(np.recarray)
 
 
 def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index: np.ndarray | None = None,

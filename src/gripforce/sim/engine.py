@@ -273,27 +273,30 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     return term, k
 
 
-@numba.njit(cache=True, inline="always")
-def _one_case(b: Any, out: Any, i: int, dummy: np.ndarray) -> None:
-    n_tr = out.trace.shape[0]
-    tr = out.trace[i] if i < n_tr else dummy
-    t, kk = run_case(b, i, i < n_tr, tr, out.metrics[i])
-    out.termination[i] = t
-    out.steps[i] = kk
+@numba.njit(cache=True)
+def _one_case(b: Any, i: int, trace: np.ndarray, metrics: np.ndarray, termination: np.ndarray, steps: np.ndarray,
+              dummy: np.ndarray) -> None:
+    n_tr = trace.shape[0]
+    tr = trace[i] if i < n_tr else dummy
+    t, kk = run_case(b, i, i < n_tr, tr, metrics[i])
+    termination[i] = t
+    steps[i] = kk
 
 
 @numba.njit(cache=True, parallel=True, nogil=True)
 def run_batch(b: Any, out: Any) -> None:
     """Simulate every case of the :class:`Batch` ``b`` on all cores, into the :class:`Outputs` ``out``."""
-    dummy = np.zeros((1, out.trace.shape[2]))
+    trace, metrics, termination, steps = out.trace, out.metrics, out.termination, out.steps
+    dummy = np.zeros((1, trace.shape[2]))
     for i in numba.prange(b.Ad.shape[0]):
-        _one_case(b, out, i, dummy)
+        _one_case(b, i, trace, metrics, termination, steps, dummy)
 
 
 @numba.njit(cache=True, nogil=True)
 def run_batch_serial(b: Any, out: Any) -> None:
     """:func:`run_batch` on the calling thread, without the GIL: several threads may each run a batch at once
     (and a single case needs no thread pool, whose start costs more than the case)."""
-    dummy = np.zeros((1, out.trace.shape[2]))
+    trace, metrics, termination, steps = out.trace, out.metrics, out.termination, out.steps
+    dummy = np.zeros((1, trace.shape[2]))
     for i in range(b.Ad.shape[0]):
-        _one_case(b, out, i, dummy)
+        _one_case(b, i, trace, metrics, termination, steps, dummy)
