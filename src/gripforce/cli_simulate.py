@@ -53,7 +53,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from gripforce.reproduce import reproduce
 
     out = check_writable_dir(args.out)
-    paths, table = reproduce(out)
+    paths, table = reproduce(out, format=args.format)
     print(table)
     print()
     for p in paths:
@@ -75,9 +75,11 @@ def register(sub: Any) -> None:
                    help="keep the estimator adapting in the force phase (default: estimates frozen)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write trace (CSV, Parquet), metrics.json and scenario.toml")
-    p.add_argument("--plot", metavar="FILE.png", help="plot force and input to this file")
+    p.add_argument("--plot", metavar="FILE", help="plot force and input to this file (.png at 300 dpi, .svg, .pdf)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Figs. 3 and 4 and the controller table")
     p.add_argument("--out", metavar="DIR", default="out", help="output directory (default: ./out)")
+    p.add_argument("--format", choices=("png", "svg", "pdf"), default="png",
+                   help="figure file format (png: 300 dpi)")
     p.set_defaults(func=_cmd_reproduce)

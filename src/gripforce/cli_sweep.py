@@ -139,7 +139,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 progress=progress, log=lambda m: print(f"gripforce sweep: {m}", file=sys.stderr))
     figures: list[str] = []
     if not args.no_plots:
-        figures = _plots(res, out)
+        figures = _plots(res, out, args.format, thresholds)
     summ = res.summary(thresholds)
     timing = res.manifest.get("timing", {})
     if args.json:
@@ -157,9 +157,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plots(res: Any, out: Path) -> list[str]:
+def _plots(res: Any, out: Path, fmt: str, thresholds: dict[str, float]) -> list[str]:
     try:
-        from gripforce.plotting.sweep import HEATMAP_METRICS, plot_heatmap
+        from gripforce.plotting.sweep import HEATMAP_METRICS
     except ImportError as exc:
         print(f"gripforce sweep: warning: no heatmaps ({exc})", file=sys.stderr)
         return []
@@ -168,8 +168,8 @@ def _plots(res: Any, out: Path) -> list[str]:
         return []
     paths = []
     for metric in HEATMAP_METRICS:
-        p = out / f"heatmap_{metric}.png"
-        plot_heatmap(df, metric, p)
+        p = out / f"heatmap_{metric}.{fmt}"
+        res.heatmap(metric, p, threshold=thresholds.get(metric), format=fmt)
         paths.append(str(p))
     return paths
 
@@ -209,6 +209,8 @@ def register(sub: Any) -> None:
                    help="keep the traces of the first K cases of each controller")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.add_argument("--no-plots", action="store_true", help="no heatmaps")
+    g.add_argument("--format", choices=("png", "svg", "pdf"), default="png",
+                   help="heatmap file format (png: 300 dpi)")
     g.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     g = p.add_argument_group("thresholds (a case that did not complete fails every threshold)")
     for dest, _, mv, what in _THRESHOLDS:

@@ -63,16 +63,6 @@ _SHORTCUTS = {"k_w": ("workpiece", "k_w"), "b_w": ("workpiece", "b_w"), "m_w": (
               "sample_period_s": ("simulation", "sample_period_s")}
 
 
-def _log_time_axes(ax: Any, title: str, legend: bool = False, ncol: int = 1) -> None:
-    """Log-log axes against time, titled, with an optional legend."""
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("time [s]")
-    ax.set_title(title)
-    if legend:
-        ax.legend(fontsize=7, ncol=ncol)
-
-
 def _rel(est: np.ndarray, true: float) -> np.ndarray:
     return np.abs(np.asarray(est, dtype=float) - true) / abs(true)
 
@@ -255,49 +245,15 @@ class IdentificationResult:
             df["theta_rel_error"] = np.max(np.abs(th - self.theta_true) / np.abs(self.theta_true), axis=1)
         return df.set_index("t_s")
 
-    def plot(self, path: str | Path | None = None) -> Any:
-        """Estimates against the truth over time, log axes; saved to ``path`` if given (requires matplotlib)."""
-        import matplotlib
+    def plot(self, path: str | Path | None = None, **options: Any) -> Any:
+        """Estimates against the truth over time, log axes; saved to ``path`` if given (requires matplotlib).
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        ``options`` (``format``, ``dpi``, ``show``) are those of
+        :func:`gripforce.plotting.identify.plot_identification`.
+        """
+        from gripforce.plotting.identify import plot_identification
 
-        t = self.time_s
-        t_pos = np.where(t > 0, t, np.nan)
-        wp = self.scenario.workpiece
-        tr = self.tracked_workpiece()
-        th = np.column_stack([self.signals[c] for c in _THETA_COLS])
-        fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
-        ax = axes[0, 0]
-        label = "estimate" if self.estimator == "physical" else "recovered from θ̂"
-        for j, (name, true, col) in enumerate((("k_w [N/m]", wp.k_w, 2), ("b_w [N·s/m]", wp.b_w, 1))):
-            v = np.where(tr[:, col] > 0, tr[:, col], np.nan)
-            ax.plot(t_pos, v, color=f"C{j}", lw=1.0, label=f"{name} {label}")
-            ax.axhline(true, color=f"C{j}", ls="--", lw=0.8, label=f"{name} true")
-        _log_time_axes(ax, "workpiece estimates", legend=True)
-        ax = axes[0, 1]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ax.plot(t_pos, _rel(tr[:, 2], wp.k_w), label="k_w")
-            ax.plot(t_pos, _rel(tr[:, 1], wp.b_w), label="b_w")
-        ax.axhline(TOLERANCE, color="k", ls=":", lw=0.8, label="1 %")
-        _log_time_axes(ax, "relative error of k_w, b_w", legend=True)
-        ax = axes[1, 0]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            for i, c in enumerate(_THETA_COLS):
-                ax.plot(t_pos, np.abs(th[:, i] - self.theta_true[i]) / abs(self.theta_true[i]), lw=0.8,
-                        label=c.replace("_hat", ""))
-        _log_time_axes(ax, "|θ̂_i − θ_i| / |θ_i|", legend=True, ncol=2)
-        ax = axes[1, 1]
-        ax.plot(t_pos, np.abs(self.signals["e1_N"]), lw=0.6, color="C3")
-        _log_time_axes(ax, "|e1| = |x̂1 − y| [N]")
-        sc = self.scenario
-        fig.suptitle(f"identify: {self.estimator}, k_w = {wp.k_w:g} N/m, b_w = {wp.b_w:g} N·s/m, "
-                     f"noise {sc.sensor.noise_std_N:g} N, Ts = {sc.sample_period_s:g} s — {self.termination}",
-                     fontsize=10)
-        if path is not None:
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-        return fig
+        return plot_identification(self, path, **options)
 
 
 def _samples(duration_s: float, Ts: float) -> int:

@@ -6,6 +6,7 @@ import csv
 from pathlib import Path
 
 from gripforce.controllers import CONTROLLERS
+from gripforce.errors import ConfigError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import HARD, SOFT
 from gripforce.simulate import Scenario, SimulationResult, simulate
@@ -37,20 +38,25 @@ def format_table(results: dict[tuple[str, str], SimulationResult]) -> str:
     return "\n".join(lines)
 
 
-def reproduce(out_dir: str | Path) -> tuple[list[Path], str]:
-    """Write ``fig3.png``, ``fig4.png`` and ``metrics.csv`` into ``out_dir``; returns the paths and the table."""
-    from gripforce.plotting import plot_paper_figure
+def reproduce(out_dir: str | Path, *, format: str = "png", dpi: float = 300.0) -> tuple[list[Path], str]:
+    """Write ``fig3.<format>``, ``fig4.<format>`` and ``metrics.csv`` into ``out_dir``; returns the paths and the
+    table. ``format`` is ``"png"``, ``"svg"`` or ``"pdf"``; ``dpi`` applies to PNG."""
+    from gripforce.plotting import FORMATS, plot_paper_figure
 
+    if format not in FORMATS:
+        raise ConfigError(f"figure format {format!r} is not supported; valid: {', '.join(FORMATS)}")
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     results = run_all()
-    fig3 = d / "fig3.png"
+    # The titles say what is shown; the measured values are in the panels (no verdict in a title).
+    fig3 = d / f"fig3.{format}"
     plot_paper_figure([results[("vss", "soft")], results[("vss", "hard")]],
-                      "Fig. 3 — switching VSS without observer: no overshoot, but the input chatters", fig3)
-    fig4 = d / "fig4.png"
+                      "Fig. 3: switching VSS without observer (vss), soft and hard workpiece", fig3,
+                      format=format, dpi=dpi)
+    fig4 = d / f"fig4.{format}"
     plot_paper_figure([results[("vss-ao", "soft")], results[("vss-ao", "hard")]],
-                      "Fig. 4 — VSS with the adaptive observer (physical estimator): no overshoot, no chattering",
-                      fig4)
+                      "Fig. 4: VSS with the adaptive observer (vss-ao, physical estimator), soft and hard workpiece",
+                      fig4, format=format, dpi=dpi)
     csv_path = d / "metrics.csv"
     with csv_path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)

@@ -383,11 +383,14 @@ class SimulationResult:
         out.update(self.identified)
         return out
 
-    def plot(self, path: str | Path | None = None) -> Any:
-        """Force against reference and the control input; saved to ``path`` if given (requires matplotlib)."""
+    def plot(self, path: str | Path | None = None, **options: Any) -> Any:
+        """Force against reference and the held input; saved to ``path`` if given (requires matplotlib).
+
+        ``options`` (``format``, ``dpi``, ``zoom_s``, ``show``) are those of :func:`gripforce.plotting.plot_result`.
+        """
         from gripforce.plotting import plot_result
 
-        return plot_result(self, path)
+        return plot_result(self, path, **options)
 
     def save(self, out_dir: str | Path, formats: Sequence[str] = ("csv", "parquet")) -> list[Path]:
         """Write the trace (CSV and/or Parquet), ``metrics.json`` and ``scenario.toml`` into ``out_dir``."""

@@ -928,11 +928,15 @@ class SweepResult:
         return (d.sort_values(["_key", "case"], ascending=[False, True], kind="stable").groupby(
             "controller", sort=False).head(n).drop(columns="_key").reset_index(drop=True))
 
-    def heatmap(self, metric: str, path: str | Path | None = None) -> Any:
-        """A figure with one (k_w, b_w) panel per controller; saved to ``path`` if given (needs matplotlib)."""
-        from gripforce.plotting.sweep import plot_heatmap
+    def heatmap(self, metric: str, path: str | Path | None = None, **options: Any) -> Any:
+        """A figure with one (k_w, b_w) panel per controller; saved to ``path`` if given (needs matplotlib).
 
-        return plot_heatmap(self.to_dataframe(), self.metric_name(metric), path)
+        ``options`` (``threshold``, ``format``, ``dpi``, ``title``, ``show``) are those of
+        :func:`gripforce.plotting.sweep.plot_heatmap`; the condition line comes from the manifest.
+        """
+        from gripforce.plotting.sweep import plot_sweep_heatmap
+
+        return plot_sweep_heatmap(self, self.metric_name(metric), path, **options)
 
     def summary(self, thresholds: Mapping[str, float] | None = None) -> dict[str, Any]:
         """Per controller: completed count, percentiles and worst case of the key metrics, and threshold checks."""
