@@ -208,7 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gripforce {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except ModuleNotFoundError as exc:
-        # The core needs numpy, scipy and numba; plotting, Parquet, Dask and python-control are extras.
+        # The core needs numpy and numba; plotting, Parquet, Dask and python-control are extras.
         print(f"gripforce {args.command}: error: this needs the optional package {exc.name!r}; "
               "install it with: pip install 'gripforce[all]'", file=sys.stderr)
         return EXIT_USAGE
