@@ -45,6 +45,7 @@ _STYLE = {
     "grid.alpha": 0.35,
     "legend.framealpha": 0.85,
     "svg.fonttype": "none",  # text stays text in SVG (searchable, editable)
+    "svg.hashsalt": "gripforce",  # fixed clip-path ids: the same figure gives the same SVG bytes
     "pdf.fonttype": 42,  # TrueType in PDF: what journals ask for instead of Type 3
 }
 # Without these keys SVG and PDF embed the time of writing: the same run would give different bytes.

@@ -102,6 +102,7 @@ def plot_result(result: SimulationResult, path: str | Path | None = None, *, zoo
         ax_f.plot(t, s["y_true_N"], color="C0", lw=0.9, label="true force")
         ax_f.plot(t, s["y_ref_N"], color="k", ls="--", lw=0.8, label="reference")
         ax_f.set_ylabel("force F [N]")
+        ax_f.set_xlabel("time [s]")
         ax_f.set_title(_step_text(result), loc="left")
         how = draw_held(ax_u, t, s["u_V"], Ts, label="u")
         ax_u.set_ylabel("input u [V]")
