@@ -321,7 +321,7 @@ def test_heatmap_threshold_contour_and_counts_match_the_summary():
     contours = [c for c in panels[0].collections if isinstance(c, ContourSet)]
     assert len(contours) == 1 and list(contours[0].levels) == [1.0]
     assert not [c for c in panels[1].collections if isinstance(c, ContourSet)]  # all below: nothing to draw
-    assert "red line: 1 % threshold" in _texts(fig)
+    assert "red line: the 1 % threshold (on the colourbar, a contour where a panel crosses it)" in _texts(fig)
 
 
 def test_heatmap_cell_is_worst_over_further_axes():

@@ -39,7 +39,7 @@ _LABELS = {
     "ident_err_pct": "identification error [%]",
     "k_w_err_pct": "k_w identification error [%]",
     "b_w_err_pct": "b_w identification error [%]",
-    "ripple_N": "ripple p-p [N]",
+    "ripple_N": "steady-state ripple p-p [N]",
     "steady_state_error_N": "steady-state error [N]",
 }
 # What a missing value of a completed case means (the grey cells' key).
@@ -248,6 +248,7 @@ def plot_heatmap(df: Any, metric: str, path: str | Path | None = None, *, title:
                           shrink=min(1.0, 0.5 + 0.25 * nrow))
         if threshold is not None and norm.vmin <= threshold <= norm.vmax:
             cb.ax.axhline(threshold, color="r", lw=1.0)
+            key["bar"] = True
         handles = _key_handles(key, metric, threshold, unit, norm, extend, df)
         if handles:
             fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 2), frameon=False)
@@ -280,8 +281,10 @@ def _key_handles(key: Mapping[str, bool], metric: str, threshold: float | None, 
         stopped = df.loc[df["termination"] != "completed", "termination"].value_counts()
         why = ", ".join(f"{k} {v}" for k, v in stopped.items())
         out.append(Line2D([], [], ls="", marker="x", color="k", label=f"x: run stopped, no value (all panels: {why})"))
-    if key.get("contour"):
-        out.append(Line2D([], [], color="r", lw=1.0, label=f"red line: {threshold:g} {unit} threshold".rstrip()))
+    if key.get("contour") or key.get("bar"):
+        where = ", ".join(w for w, k in (("on the colourbar", "bar"), ("a contour where a panel crosses it", "contour"))
+                          if key.get(k))
+        out.append(Line2D([], [], color="r", lw=1.0, label=f"red line: the {threshold:g} {unit} threshold ({where})"))
     if key.get("rings"):
         out.append(Line2D([], [], ls="", marker="o", mfc="none", mec="r",
                           label=f"red ring: above {threshold:g} {unit}"))
