@@ -86,8 +86,8 @@ def plot_identification(result: Any, path: str | Path | None = None, *, format: 
         ax.plot(t_pos, np.abs(result.signals["e1_N"]), lw=0.5, color="C3")
         _log_time_axes(ax, "observer output error e1 = x̂1 − y", "|e1| [N]")
         sc = result.scenario
-        fig.suptitle(f"identify: estimator {result.estimator}, {result.excitation} excitation, "
-                     f"k_w = {wp.k_w:g} N/m, b_w = {wp.b_w:g} N·s/m, m_w = {wp.m_w:g} kg: {result.termination}\n"
-                     f"sensor noise σ = {sc.sensor.noise_std_N:g} N, Ts = {sc.sample_period_s * 1e3:g} ms, "
-                     f"duration {result.duration_s:g} s")
+        fig.suptitle(f"identify: estimator {result.estimator}, {result.excitation} excitation for "
+                     f"{result.duration_s:g} s: {result.termination}\n"
+                     f"k_w = {wp.k_w:g} N/m, b_w = {wp.b_w:g} N·s/m, m_w = {wp.m_w:g} kg; "
+                     f"sensor noise σ = {sc.sensor.noise_std_N:g} N, Ts = {sc.sample_period_s * 1e3:g} ms")
     return finish(fig, path, format, dpi, show)
