@@ -14,7 +14,11 @@ from __future__ import annotations
 import base64
 import html.parser
 import math
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
@@ -185,3 +189,15 @@ def test_views_of_a_run_that_stopped():
     table = {row[0]: row[1] for row in p.rows[1:]}
     assert table["overshoot_pct"] == "n/a" and math.isfinite(float(table["u_max_abs_V"]))
     assert display.simulation_repr(r).split("\n")[0].endswith(": saturated")
+
+
+def test_html_without_matplotlib(tmp_path):
+    code = ("import sys; sys.modules['matplotlib'] = None\n"  # as if it were not installed
+            "from gripforce import display\n"
+            "from gripforce.simulate import Protocol, Scenario, simulate\n"
+            "r = simulate(scenario=Scenario(protocol=Protocol(identification_s=0.05, force_phase_s=0.1)))\n"
+            "h = display.simulation_html(r)\n"
+            "assert '(inline figure needs matplotlib)' in h and '<img' not in h, h[-300:]\n"
+            "assert 'overshoot_pct' in h\n")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)

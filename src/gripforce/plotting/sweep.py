@@ -301,5 +301,5 @@ def plot_sweep_heatmap(result: Any, metric: str, path: str | Path | None = None,
                        threshold: float | None = None, **options: Any) -> Figure:
     """:func:`plot_heatmap` of a :class:`~gripforce.sweep.SweepResult`, its condition taken from the manifest."""
     df = result.to_dataframe()
-    cond = sweep_condition(df, result.manifest.get("sweep"))
-    return plot_heatmap(df, metric, path, condition=cond, threshold=threshold, **options)
+    options.setdefault("condition", sweep_condition(df, result.manifest.get("sweep")))
+    return plot_heatmap(df, metric, path, threshold=threshold, **options)
