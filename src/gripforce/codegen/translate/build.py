@@ -84,7 +84,7 @@ class CLibrary:
                 conv.append(self._pointer(self._elem_dtype(t.dtype), f"argument {i} of {e.name}"))
                 argtypes.append(ctypes.c_void_p)
             else:
-                conv.append(self._scalar(t))
+                conv.append(float if unlit(t) == REAL else int)  # numpy scalars too
                 argtypes.append(self._scalar(t))
         outs = list(e.ret) if isinstance(e.ret, tuple) else []
         fn.argtypes = argtypes + [ctypes.c_void_p] * len(outs)
@@ -106,7 +106,8 @@ class CLibrary:
     @staticmethod
     def _pointer(dtype: np.dtype, what: str, record: bool = False) -> Callable[[Any], int]:
         def conv(a: Any) -> int:
-            if not isinstance(a, np.ndarray) or a.dtype != dtype or not a.flags.c_contiguous or a.size < 1:
+            if (not isinstance(a, np.ndarray) or a.dtype != dtype or not a.flags.c_contiguous
+                    or (record and a.size != 1)):
                 raise TypeError(f"{what} must be a C-contiguous numpy array of dtype {dtype}"
                                 + (" (one record: an array of shape (1,) or ())" if record else ""))
             return a.ctypes.data

@@ -171,6 +171,8 @@ def power(ex: Any, left: CExpr, right: CExpr, sig: Any, node: ast.AST) -> CExpr:
     int_exp = isinstance(unlit(sig.args[1]), nt.Integer)
     if res == REAL and not int_exp:
         a, b = ex.cast(left, REAL), ex.cast(right, REAL)
+        if isinstance(b.const, float) and b.const in _POW_REWRITES:
+            return _pow_rewrite(ex, a, b.const, flags)
         return CExpr(f"{ex.ct.math('pow')}({a.text}, {b.text})", REAL, POSTFIX, **flags)
     if unlit(right.ty) not in (INT, BOOL) and not isinstance(right.const, int):
         raise ex.err(node, f"the exponent is {unlit(right.ty)}; integer exponents are int64")
@@ -197,6 +199,24 @@ def power(ex: Any, left: CExpr, right: CExpr, sig: Any, node: ast.AST) -> CExpr:
     exp = ex.cast(right, INT)
     helper = ex.fn.program.helper("powi_r" if res == REAL else "powi_i")
     return CExpr(f"{helper}({base.text}, {exp.text})", res, POSTFIX, **flags)
+
+
+# LLVM (numba's back end) rewrites pow(x, c) for these constant exponents even without fast-math
+# (SimplifyLibCalls: optimizePow, replacePowWithSqrt); the rewrites agree with pow except in the last bit or
+# a NaN's sign, so the C must make them too.
+_POW_REWRITES = (0.0, 1.0, 2.0, -1.0, 0.5)
+
+
+def _pow_rewrite(ex: Any, a: CExpr, e: float, flags: dict[str, Any]) -> CExpr:
+    ct = ex.ct
+    if e == 0.0:
+        return ex.constant(1.0).with_(**flags)
+    if e == 1.0:
+        return a
+    if e == -1.0:
+        return CExpr(f"{ct.real_lit(1.0)} / {paren(a, MUL + 1)}", REAL, MUL, **flags)
+    name = ex.fn.program.helper("square_r" if e == 2.0 else "sqrtpow_r")
+    return CExpr(f"{name}({a.text})", REAL, POSTFIX, **flags)
 
 
 def _par(text: str) -> str:

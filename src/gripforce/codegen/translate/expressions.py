@@ -274,6 +274,14 @@ class Expressions:
             a, b = self.cast(left, res), self.cast(right, res)
             return CExpr(f"{self.fn.program.helper(name)}({a.text}, {b.text})", res, POSTFIX, **flags)
         cop = "/" if opname == "Div" else sym
+        if res == INT and (opname == "LShift" or (UINT in (unlit(left.ty), unlit(right.ty))
+                                                   and opname in ("Add", "Sub", "Mult", "BitAnd", "BitOr", "BitXor"))):
+            # numba wraps around; C's signed overflow (and left shift of a negative) is undefined, its unsigned
+            # arithmetic wraps: compute in uint64, convert back (gcc converts modulo 2^64).
+            a = self.cast(left, UINT)
+            b = right if opname == "LShift" else self.cast(right, UINT)
+            inner = self.binop(a.with_(ty=UINT), opname, b.with_(ty=UINT) if opname != "LShift" else b, node)
+            return CExpr(f"(int64_t)({inner.text})", INT, UNARY, **flags)
         if opname in ("LShift", "RShift"):
             a, b = self.cast(left, res), right  # C's shift has the (promoted) type of its left operand
             if a.const is not MISSING:  # a literal on the left would shift as a 32-bit int

@@ -118,13 +118,17 @@ static $real ${p}powi_r($real a, int64_t b)
     }
     return b < 0 ? $one / r : r;
 }""",
-    "powi_i": """/* a ** b on int64: numba's int_power (negative b: 1 and -1 keep their power, 0 and the rest give 0),
- * multiplied in uint64 so that it wraps around as numba's integers do */
+    "powi_i": """/* a ** b on int64: numba's int_power (negative b: 1 and -1 keep their power, 0 and the rest
+ * give 0; beyond b = 0x10000 the power in double), multiplied in uint64 so that it wraps around as numba's
+ * integers do */
 static int64_t ${p}powi_i(int64_t a, int64_t b)
 {
     uint64_t r = 1, x = (uint64_t)a;
     if (b < 0) {
         return a == 1 ? 1 : (a == -1 ? ((b & 1) ? -1 : 1) : 0);
+    }
+    if (b > 0x10000) {
+        return (int64_t)pow((double)a, (double)b);
     }
     while (b != 0) {
         if (b & 1) {
@@ -134,6 +138,17 @@ static int64_t ${p}powi_i(int64_t a, int64_t b)
         x *= x;
     }
     return (int64_t)r;
+}""",
+    "square_r": """/* x ** 2.0: LLVM (numba) rewrites pow(x, 2.0) as x * x */
+static $real ${p}square_r($real x)
+{
+    return x * x;
+}""",
+    "sqrtpow_r": """/* x ** 0.5: LLVM (numba) rewrites pow(x, 0.5) as x == -inf ? inf : fabs(sqrt(x))
+ * (SimplifyLibCalls, replacePowWithSqrt) */
+static $real ${p}sqrtpow_r($real x)
+{
+    return x == -INFINITY ? INFINITY : $fabs($sqrt(x));
 }""",
     "abs_i": """/* abs() on int64 (numba: int_abs_impl; abs(INT64_MIN) wraps to INT64_MIN) */
 static int64_t ${p}abs_i(int64_t a)
@@ -154,4 +169,5 @@ def render(name: str, prefix: str, ct: object) -> str:
     """The C text of helper ``name`` for the prefix and precision of ``ct`` (a :class:`CTypes`)."""
     return string.Template(HELPERS[name]).substitute(
         p=prefix, real=ct.real, fmod=ct.math("fmod"), floor=ct.math("floor"), pow=ct.math("pow"),
+        sqrt=ct.math("sqrt"), fabs=ct.math("fabs"),
         zero=ct.real_lit(0.0), one=ct.real_lit(1.0), half=ct.real_lit(0.5))
