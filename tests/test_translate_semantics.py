@@ -124,6 +124,16 @@ def loops(n, x):
 
 
 @numba.njit
+def undefined_on_a_path(x):
+    if x > 0.0:
+        y = 2.0 * x
+        n = 3
+    # Python raises UnboundLocalError for x <= 0. numba returns 0.0 for y, and 3 for n, which it types as the
+    # literal 3; the C does the same.
+    return y, n
+
+
+@numba.njit
 def _scaled(x, scale=3.0, shift=1):
     return x * scale + shift
 
@@ -171,7 +181,7 @@ def _same(a: object, b: object, nan_in: bool) -> bool:
 def lib(tmp_path_factory):
     sigs = {real_ops: (F, F), real_inverse_powers: (F,), int_ops: (I, I), mixed_ops: (I, F, I), minmax: (F, F, F),
             uint_ops: (U, U, I), logic: (F, F, I), mathfns: (F, F), npfns: (F, F), loops: (I, F),
-            arrays: (AF, AI, I)}
+            arrays: (AF, AI, I), undefined_on_a_path: (F,)}
     return build(translate(list(sigs), sigs), tmp_path_factory.mktemp("sem"), "sem")
 
 
@@ -246,6 +256,12 @@ def test_loop_and_assignment_rules(lib):
     for n in range(-2, 9):
         for x in (0.5, -1.25, 3.0):
             _check(loops, lib.loops, (n, x))
+
+
+def test_variable_read_where_it_was_never_assigned(lib):
+    for x in (1.5, -1.5, 0.0):
+        _check(undefined_on_a_path, lib.undefined_on_a_path, (x,))
+    assert lib.undefined_on_a_path(-1.0) == (0.0, 3)
 
 
 def test_arrays_keywords_constants_and_tuple_calls(lib):

@@ -17,7 +17,7 @@ from gripforce.codegen.translate.frontend import Source, load
 from gripforce.codegen.translate.names import c_identifier
 from gripforce.codegen.translate.records import StructRegistry
 from gripforce.codegen.translate.statements import FunctionTranslator, TranslatedFunction
-from gripforce.codegen.translate.types import INT, INT64_MAX, INT64_MIN, NONE, REAL, UINT, CTypes
+from gripforce.codegen.translate.types import INT, INT64_MAX, INT64_MIN, NONE, REAL, UINT, CTypes, unlit
 
 __all__ = ["Entry", "Program", "Translation"]
 
@@ -125,6 +125,9 @@ class Program:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise src.error(src.node, f"numba cannot compile it for {tf.argtypes}: {first}",
                             f"def {src.node.name}(...)") from None
+        if isinstance(want, nt.BaseTuple):  # numba keeps literal types inside a returned tuple
+            want = nt.Tuple(tuple(unlit(t) for t in want))
+        want = unlit(want)
         have = NONE if tf.ret == NONE else nt.Tuple(tf.ret) if isinstance(tf.ret, tuple) else tf.ret
         if want != have:
             raise src.error(src.node, f"numba's result type is {want}, the translation's {have}",

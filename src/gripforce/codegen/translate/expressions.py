@@ -264,6 +264,8 @@ class Expressions:
         if res not in SCALARS:
             raise self.err(node, f"`{sym}` gives {res} here, which is not in the subset")
         flags = merge(left, right)
+        if opname in ("Div", "FloorDiv", "Mod") and right.const is not MISSING and right.const == 0:
+            raise self.err(node, "divides by the constant zero (numba raises ZeroDivisionError)")
         if opname == "Pow":
             return calls.power(self, left, right, sig, node)
         if (res in (INT, UINT, BOOL) and isinstance(left.const, int) and isinstance(right.const, int)
@@ -299,8 +301,6 @@ class Expressions:
 
     def _fold(self, x: int, opname: str, y: int, res: Any, node: ast.AST) -> CExpr:
         """Integer arithmetic on constants, wrapped as numba's int64/uint64 arithmetic wraps."""
-        if opname in ("FloorDiv", "Mod") and y == 0:
-            raise self.err(node, "divides by the constant zero")
         if opname in ("LShift", "RShift") and not 0 <= y < 64:
             raise self.err(node, f"shift count {y} is outside 0..63")
         if res == UINT:
@@ -346,13 +346,14 @@ class Expressions:
         return CExpr(text, BOOL, LAND if land else LOR, **merge(*vals))
 
     def _Compare(self, node: ast.Compare, test: bool) -> CExpr:
-        operands = [self.scalar(self.expr(n), n) for n in [node.left, *node.comparators]]
-        parts = []
-        for i, op in enumerate(node.ops):
+        for op in node.ops:
             name = type(op).__name__
             if name not in CMPOPS:
                 raise self.err(node, f"comparison `{_OPNAMES.get(name, name)}` is not in the subset")
-            pyop, sym = CMPOPS[name]
+        operands = [self.scalar(self.expr(n), n) for n in [node.left, *node.comparators]]
+        parts = []
+        for i, op in enumerate(node.ops):
+            pyop, sym = CMPOPS[type(op).__name__]
             a, b = operands[i], operands[i + 1]
             sig = resolve(pyop, (a.ty, b.ty))
             if sig is None:

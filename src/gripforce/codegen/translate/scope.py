@@ -5,7 +5,26 @@ from __future__ import annotations
 import ast
 from dataclasses import dataclass, field
 
-__all__ = ["Scope", "assigned_names", "scan"]
+__all__ = ["NEVER", "Scope", "assigned_names", "first_never", "scan"]
+
+# Constructs refused wherever they stand, reported before type inference looks at any name they bind.
+NEVER = {
+    "With": "a with statement", "AsyncWith": "a with statement", "Try": "try/except (C has no exceptions)",
+    "TryStar": "try/except (C has no exceptions)", "Raise": "raise (C has no exceptions)",
+    "Assert": "assert (C has no exceptions)", "Delete": "del", "Global": "global", "Nonlocal": "nonlocal",
+    "Import": "import", "ImportFrom": "import", "FunctionDef": "a nested function",
+    "AsyncFunctionDef": "a nested function", "ClassDef": "a class", "Match": "match", "AsyncFor": "async for",
+    "Lambda": "a lambda", "NamedExpr": "an assignment expression (:=)", "ListComp": "a list comprehension",
+    "SetComp": "a set comprehension", "DictComp": "a dict comprehension", "GeneratorExp": "a generator expression",
+    "JoinedStr": "an f-string", "Await": "await", "Yield": "yield", "YieldFrom": "yield from", "Dict": "a dict",
+    "Set": "a set",
+}
+
+
+def first_never(body: list[ast.stmt]) -> ast.AST | None:
+    """The first construct (in source order) of ``NEVER`` in ``body``, or None."""
+    found = [n for s in body for n in ast.walk(s) if type(n).__name__ in NEVER and hasattr(n, "lineno")]
+    return min(found, key=lambda n: (n.lineno, n.col_offset)) if found else None
 
 
 @dataclass

@@ -16,7 +16,7 @@ from numba.core import types as nt
 from gripforce.codegen.translate.cexpr import CExpr
 from gripforce.codegen.translate.expressions import Expressions, Pending
 from gripforce.codegen.translate.names import c_identifier
-from gripforce.codegen.translate.scope import scan
+from gripforce.codegen.translate.scope import NEVER, first_never, scan
 from gripforce.codegen.translate.stmt_emit import StatementEmitter
 from gripforce.codegen.translate.types import ARRAY_DTYPES, BOOL, INT, NONE, SCALARS, is_array, unify, unlit
 
@@ -67,6 +67,7 @@ class FunctionTranslator(StatementEmitter):
         self.changed = False
         self.ret: Any = NONE
         self.outs: list[str] = []
+        self.literals: dict[str, set[Any]] = {}
         self.ex = Expressions(self)
 
     # -------------------------------------------------------------------------------- names
@@ -141,8 +142,12 @@ class FunctionTranslator(StatementEmitter):
                 self.cnames[name] = self._cname(name, node, taken)
 
     # ------------------------------------------------------------------------------- inference
-    def bind(self, name: str, t: Any, node: ast.AST) -> None:
-        """Record that ``name`` is assigned a value of type ``t``."""
+    def bind(self, name: str, t: Any, node: ast.AST, const: Any = None) -> None:
+        """Record that ``name`` is assigned a value of type ``t`` (the constant ``const``, if it is one)."""
+        # numba types a variable assigned nothing but one integer or bool literal as that literal: it has that
+        # value even where it was never assigned (elsewhere an unassigned variable reads as zero).
+        lit = const if isinstance(const, (bool, int)) else None
+        self.literals.setdefault(name, set()).add(lit)
         t = unlit(t)
         if t not in SCALARS:
             raise self.err(node, f"assigns {t} to the variable {name!r}; arrays and records are only parameters")
@@ -160,12 +165,16 @@ class FunctionTranslator(StatementEmitter):
                 if isinstance(s, (ast.Assign, ast.AnnAssign)) and s.value is not None:
                     for tgt in (s.targets if isinstance(s, ast.Assign) else [s.target]):
                         if isinstance(tgt, (ast.Tuple, ast.List)):
-                            for t, ty in zip(tgt.elts, self.tuple_types(tgt, s.value), strict=True):
+                            consts = [self.ex.expr(e).const for e in s.value.elts] if isinstance(
+                                s.value, (ast.Tuple, ast.List)) else [None] * len(tgt.elts)
+                            for t, ty, c in zip(tgt.elts, self.tuple_types(tgt, s.value), consts, strict=True):
                                 if isinstance(t, ast.Name):
-                                    self.bind(t.id, ty, s)
+                                    self.bind(t.id, ty, s, c)
                         elif isinstance(tgt, ast.Name):
-                            self.bind(tgt.id, self.single_value(s.value).ty, s)
+                            v = self.single_value(s.value)
+                            self.bind(tgt.id, v.ty, s, v.const)
                 elif isinstance(s, ast.AugAssign) and isinstance(s.target, ast.Name):
+                    self.literals.setdefault(s.target.id, set()).add(None)
                     cur = self.var(s.target.id, s.target)
                     v = self.ex.scalar(self.ex.expr(s.value), s.value)
                     self.bind(s.target.id, self.ex.binop(cur, type(s.op).__name__, v, s).ty, s)
@@ -173,7 +182,7 @@ class FunctionTranslator(StatementEmitter):
                 continue
             if isinstance(s, ast.For):
                 if isinstance(s.target, ast.Name):
-                    self.bind(s.target.id, INT, s)
+                    self.bind(s.target.id, INT, s, None)
                 self._infer(s.body)
             elif isinstance(s, (ast.If, ast.While)):
                 self._infer(s.body)
@@ -181,6 +190,8 @@ class FunctionTranslator(StatementEmitter):
 
     def tuple_types(self, tgt: ast.AST, value: ast.AST) -> list[Any]:
         """Element types of the value of a tuple assignment (a tuple display or a tuple-returning call)."""
+        if any(isinstance(t, (ast.Starred, ast.Tuple, ast.List)) for t in tgt.elts):
+            raise self.err(tgt, "starred and nested tuple targets are not in the subset")
         if isinstance(value, (ast.Tuple, ast.List)):
             if len(value.elts) != len(tgt.elts):
                 raise self.err(value, f"assigns {len(value.elts)} values to {len(tgt.elts)} targets")
@@ -197,6 +208,8 @@ class FunctionTranslator(StatementEmitter):
         v = self.ex.expr(value)
         if v.kind == "tuple":
             raise self.err(value, "assigns a tuple to one name; unpack it (a, b = ...)")
+        if v.kind in ("value", "row", "const_array") and unlit(v.ty) not in SCALARS:
+            raise self.err(value, "assigns an array or record to a variable; arrays and records are only parameters")
         return self.ex.scalar(v, value)
 
     def _returns(self) -> None:
@@ -239,6 +252,11 @@ class FunctionTranslator(StatementEmitter):
     # ------------------------------------------------------------------------------------ run
     def run(self) -> TranslatedFunction:
         body = self.src.node.body
+        bad = first_never(body)
+        if bad is not None:
+            text = self.src.excerpt(bad)
+            raise self.err(bad, f"{NEVER[type(bad).__name__]} is not in the subset",
+                           text.split(":")[0] if isinstance(bad, ast.stmt) else text)
         self.scope = scan(body)
         self.scope_names = set(self.scope.assigned)
         self.param_decls: list[str] = []
@@ -252,8 +270,8 @@ class FunctionTranslator(StatementEmitter):
         self.inferring = False
         self._returns()
         if isinstance(self.ret, tuple):
-            for t in self.ret:
-                out = self.temp("", "out")
+            for k, t in enumerate(self.ret):
+                out = self.temp("", f"out{k}")
                 self.temps.pop()  # a parameter, not a local
                 self.outs.append(out)
                 self.param_decls.append(f"{self.ct.scalar(t)} *{out}")
@@ -268,7 +286,10 @@ class FunctionTranslator(StatementEmitter):
                     raise self.err(self.src.node, f"the type of {name!r} cannot be inferred (it is only assigned "
                                    "from itself or never read)", f"def {self.src.node.name}(...)")
                 t = self.types[name]
-                decls.append(f"    {self.ct.scalar(t)} {self.cnames[name]} = {self.ct.zero(t)};")
+                lits = self.literals.get(name, {None})
+                init = self.ex.constant(next(iter(lits)), t).text if len(lits) == 1 and None not in lits else \
+                    self.ct.zero(t)
+                decls.append(f"    {self.ct.scalar(t)} {self.cnames[name]} = {init};")
         decls += [f"    {ctype} {name};" for name, ctype in self.temps]
         unused = [self.cnames[n] for n in [*self.src.params, *self.scope.assigned]
                   if n not in self.reads and (n in self.params or n in self.types)]

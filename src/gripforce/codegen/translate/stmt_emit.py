@@ -15,21 +15,12 @@ from numba.core.dispatcher import Dispatcher
 
 from gripforce.codegen.translate.cexpr import CExpr
 from gripforce.codegen.translate.frontend import MISSING
-from gripforce.codegen.translate.scope import assigned_names
+from gripforce.codegen.translate.scope import NEVER, assigned_names
 from gripforce.codegen.translate.types import INT, NONE, SCALARS, unlit
 
 __all__ = ["StatementEmitter"]
 
 _COMPOUND = {"+", "-", "*", "/", "%", "<<", ">>", "&", "|", "^"}
-_UNSUPPORTED = {
-    "With": "a with statement", "AsyncWith": "a with statement", "Try": "try/except (C has no exceptions)",
-    "TryStar": "try/except (C has no exceptions)", "Raise": "raise (C has no exceptions)",
-    "Assert": "assert (C has no exceptions)", "Delete": "del", "Global": "global", "Nonlocal": "nonlocal",
-    "Import": "import", "ImportFrom": "import", "FunctionDef": "a nested function",
-    "AsyncFunctionDef": "a nested function", "ClassDef": "a class", "Match": "match", "AsyncFor": "async for",
-}
-
-
 class StatementEmitter:
     """Statement translation (see the module docstring)."""
 
@@ -42,7 +33,7 @@ class StatementEmitter:
             name = type(s).__name__
             method = getattr(self, "_s_" + name, None)
             if method is None:
-                what = _UNSUPPORTED.get(name, f"a {name} statement")
+                what = NEVER.get(name, f"a {name} statement")
                 raise self.err(s, f"{what} is not in the subset", self.src.excerpt(s).split(":")[0])
             out += method(s, ind, "    " * ind)
         return out
@@ -95,8 +86,6 @@ class StatementEmitter:
 
     def _assign_tuple(self, tgt: ast.Tuple | ast.List, value: ast.AST, node: ast.AST, pad: str) -> list[str]:
         elts = tgt.elts
-        if any(isinstance(t, (ast.Starred, ast.Tuple, ast.List)) for t in elts):
-            raise self.err(tgt, "starred and nested tuple targets are not in the subset")
         self.tuple_types(tgt, value)  # checks the shape
         if isinstance(value, (ast.Tuple, ast.List)):
             vals = [self.ex.scalar(self.ex.expr(e), e) for e in value.elts]
