@@ -307,8 +307,8 @@ def t_tuple_to_name(x):
 
 
 def t_self_defined(x):
-    y = y + x  # noqa: F821  # <-
-    return y
+    y = y + x  # noqa: F821, F841  # <-
+    return x
 
 
 def t_return_none_sometimes(x):  # <-
