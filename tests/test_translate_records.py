@@ -250,6 +250,35 @@ def test_dtype_with_gaps_gets_padding(tmp_path):
     assert "unsigned char pad0_[8];" in tr.types and "unsigned char pad_end_[8];" in tr.types
 
 
+def test_field_named_as_a_c_keyword(tmp_path):
+    dt = np.dtype([("double", "f8"), ("int", "i8")])
+
+    @numba.njit
+    def step(r, x):
+        r.int += 1
+        r.double = r.double * x + r.int
+        return r.double
+
+    tr = translate(step, [(numba.typeof(np.zeros(1, dt)[0]), F)])
+    lib = build(tr, tmp_path, "kw")
+    r_py, r_c = np.zeros(1, dt), np.zeros(1, dt)
+    for x in (0.5, 2.0, -1.0):
+        assert step(r_py[0], x) == lib.step(r_c, x) and r_py.tobytes() == r_c.tobytes()
+    assert "gf_real double_;" in tr.types and "int64_t int_;" in tr.types
+
+
+def test_static_entry_points_for_an_including_unit(tmp_path):
+    """export=False: everything is static (no prototypes); a unit that includes the source calls the entries."""
+    ty = numba.typeof(np.zeros(1, PI_P)[0]), numba.typeof(np.zeros(1, PI_S)[0])
+    tr = translate(pi_step, [(*ty, F, F)], export=False)
+    assert tr.prototypes == "" and "static gf_real gf_pi_step(" in tr.body
+    (tmp_path / "wrap.c").write_text(tr.source() + "\ndouble api_step(void *p, void *s, double y, double yd);\n"
+                                     "double api_step(void *p, void *s, double y, double yd)\n{\n"
+                                     "    return gf_pi_step(p, s, y, yd);\n}\n")
+    res = subprocess.run(["gcc", *STRICT_FLAGS, "-c", "wrap.c"], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0 and not res.stderr, res.stderr
+
+
 def test_two_prefixes_link_into_one_library(tmp_path):
     ty = numba.typeof(np.zeros(1, PI_P)[0]), numba.typeof(np.zeros(1, PI_S)[0])
     a = translate(pi_step, [(*ty, F, F)], prefix="left_")

@@ -134,6 +134,19 @@ def undefined_on_a_path(x):
 
 
 @numba.njit
+def c_names(x, unused_param, unused_array):
+    """Locals named as C keywords, libm functions and macros, and the translation's own prefix."""
+    double = x * 2.0
+    exp = math.exp(x)  # a local called exp next to a call of exp
+    y1 = double + exp
+    NAN = 1.5
+    gf_real = 2
+    int64_t = gf_real + 1
+    unused_local = x + 1.0  # noqa: F841 (an unused local must not make the C warn)
+    return y1 + NAN + int64_t
+
+
+@numba.njit
 def _scaled(x, scale=3.0, shift=1):
     return x * scale + shift
 
@@ -181,7 +194,7 @@ def _same(a: object, b: object, nan_in: bool) -> bool:
 def lib(tmp_path_factory):
     sigs = {real_ops: (F, F), real_inverse_powers: (F,), int_ops: (I, I), mixed_ops: (I, F, I), minmax: (F, F, F),
             uint_ops: (U, U, I), logic: (F, F, I), mathfns: (F, F), npfns: (F, F), loops: (I, F),
-            arrays: (AF, AI, I), undefined_on_a_path: (F,)}
+            arrays: (AF, AI, I), undefined_on_a_path: (F,), c_names: (F, I, AF)}
     return build(translate(list(sigs), sigs), tmp_path_factory.mktemp("sem"), "sem")
 
 
@@ -256,6 +269,15 @@ def test_loop_and_assignment_rules(lib):
     for n in range(-2, 9):
         for x in (0.5, -1.25, 3.0):
             _check(loops, lib.loops, (n, x))
+
+
+def test_c_reserved_names_and_unused_variables(lib):
+    """The build is -Werror (-Wall -Wextra): unused parameters and locals must not warn, reserved names not clash."""
+    for x in (0.5, -2.0):
+        assert c_names(x, 1, np.zeros(1)) == lib.c_names(x, 1, np.zeros(1))
+    src = lib.translation.source()
+    assert "gf_real double_ = 0.0;" in src and "gf_real exp_ = 0.0;" in src and "int64_t v_gf_real = 2;" in src
+    assert "(void)unused_param;" in src and "(void)unused_local;" in src
 
 
 def test_variable_read_where_it_was_never_assigned(lib):
