@@ -429,6 +429,17 @@ def test_refused_with_function_line_and_construct(fn, sig, construct, reason):
     assert err.function in str(err) and f"line {err.line}" in str(err)
 
 
+@numba.njit(fastmath=True)
+def _fast(x):  # <-
+    return x * 2.0 + 1.0
+
+
+def test_fastmath_is_refused():
+    with pytest.raises(TranslateError, match="compiled with fastmath") as info:
+        translate(_fast, [(F,)])
+    assert info.value.line == _marked_line(_fast) and info.value.function.endswith("._fast")
+
+
 def test_record_field_of_unsupported_type():
     dt = np.dtype([("x", "f8"), ("n", "i4")], align=True)
 

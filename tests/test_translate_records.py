@@ -250,6 +250,23 @@ def test_dtype_with_gaps_gets_padding(tmp_path):
     assert "unsigned char pad0_[8];" in tr.types and "unsigned char pad_end_[8];" in tr.types
 
 
+def test_row_then_element_indexing(tmp_path):
+    """p.Ad[i][j] (a row of a 2-D sub-array, then its element) is p.Ad[i, j]."""
+
+    @numba.njit
+    def trace_minus_corner(p):
+        acc = 0.0
+        for i in range(4):
+            acc += p.Ad[i][i]
+        return acc - p.Ad[0][-1] + len(p.Ad[1]) + p.Ad.shape[1]
+
+    rec = numba.typeof(np.zeros(1, SS_P)[0])
+    lib = build(translate(trace_minus_corner, [(rec,)]), tmp_path, "row")
+    p = np.zeros(1, SS_P)
+    p["Ad"][0] = np.arange(16.0).reshape(4, 4) * 0.37
+    assert trace_minus_corner(p[0]) == lib.trace_minus_corner(p)
+
+
 def test_field_named_as_a_c_keyword(tmp_path):
     dt = np.dtype([("double", "f8"), ("int", "i8")])
 

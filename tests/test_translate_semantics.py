@@ -174,6 +174,17 @@ def arrays(v, w, n):
     return s, t, _scaled(v[4], scale=2.0), _scaled(v[5]), _scaled(shift=2, x=1.5), c, d
 
 
+@numba.njit
+def only_lengths(x):
+    return x * len(_FREQS)
+
+
+def test_unused_constants_are_not_emitted(tmp_path):
+    tr = translate(only_lengths, [(F,)])
+    assert "gf_FREQS" not in tr.source() and "x * 4" in tr.source()
+    assert build(tr, tmp_path, "len").only_lengths(1.5) == only_lengths(1.5)
+
+
 def _same(a: object, b: object, nan_in: bool) -> bool:
     """Equal values of the same kind; floats as bit patterns.
 

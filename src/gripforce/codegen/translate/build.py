@@ -65,6 +65,10 @@ class CLibrary:
             return calls[name]
         raise AttributeError(name)
 
+    def __getitem__(self, name: str) -> Callable[..., Any]:
+        """The entry point ``name`` (also when it is shadowed by an attribute, e.g. ``path``)."""
+        return self._calls[name]
+
     def _scalar(self, t: Any) -> Any:
         return {REAL: self._real, INT: ctypes.c_int64, UINT: ctypes.c_uint64, BOOL: ctypes.c_int}[unlit(t)]
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -101,6 +102,9 @@ class Program:
             tf.export = tf.export or entry
             return tf
         src = load(py)
+        if disp is not None and disp.targetoptions.get("fastmath"):
+            raise src.error(src.node, "is compiled with fastmath, which lets LLVM reorder and contract floating-point "
+                            "operations; the C cannot follow (remove fastmath)", f"def {src.node.name}(...)")
         if key in self.stack:
             raise src.error(src.node, "is recursive; recursion is not in the subset", f"def {src.node.name}(...)")
         self.stack.append(key)
@@ -170,9 +174,15 @@ class Program:
         typedef = f"typedef {'float' if ct.single else 'double'} {ct.real};"
         structs = self.structs.definitions()
         protos = "\n".join(tf.prototype(ct) + ";" for tf in self.order if tf.export)
-        parts = [text for _, text in self.consts.values()]
-        parts += [H.render(h, self.prefix, ct) for h in self.helpers]
-        parts += [tf.definition(ct) for tf in self.order]
+        funcs = [tf.definition(ct) for tf in self.order]
+        # Only what the functions use (an unused static is a warning, and the build is -Werror): a constant
+        # tuple used only through len() or a helper of an expression that folded away leaves nothing behind.
+        used = set(re.findall(r"\b\w+\b", "\n".join(funcs)))
+        helpers = [h for h in self.helpers if self.prefix + h in used]
+        helpers = [h for h in self.helpers if h in helpers or any(h in H.DEPENDS.get(g, ()) for g in helpers)]
+        parts = [text for name, text in self.consts.values() if name in used]
+        parts += [H.render(h, self.prefix, ct) for h in helpers]
+        parts += funcs
         names: dict[str, Entry] = {}
         for tf in entries:
             py = tf.name.rsplit(".", 1)[-1]

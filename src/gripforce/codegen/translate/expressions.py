@@ -184,7 +184,7 @@ class Expressions:
             return self.value_of(value, node, node.attr)
         if base.kind == "value" and isinstance(base.ty, nt.Record):
             return self.field(base, node.attr, node)
-        if base.kind == "value" and is_array(base.ty) and node.attr == "shape":
+        if base.kind in ("value", "row") and is_array(base.ty) and node.attr == "shape":
             if isinstance(base.ty, nt.NestedArray):
                 return CExpr("", None, kind="shape", const=tuple(int(d) for d in base.ty.shape))
             raise self.err(node, "the length of an array parameter is not known in C; pass it as an argument or "
@@ -216,7 +216,7 @@ class Expressions:
             return self.constant(base.const[idx[0].const])
         if base.kind == "const_array":
             shape = (len(base.const),)
-        elif base.kind == "value" and is_array(base.ty):
+        elif base.kind in ("value", "row") and is_array(base.ty):
             shape = tuple(base.ty.shape) if isinstance(base.ty, nt.NestedArray) else (None,) * base.ty.ndim
         else:
             raise self.err(node, f"{base.ty or base.kind} cannot be indexed")
@@ -240,7 +240,7 @@ class Expressions:
         flags["mem"] = True
         if len(idx) < len(shape):
             rest = shape[len(idx):]
-            if base.kind != "value" or not isinstance(base.ty, nt.NestedArray):
+            if base.kind not in ("value", "row") or not isinstance(base.ty, nt.NestedArray):
                 raise self.err(node, "indexes fewer dimensions than the array has")
             return CExpr(text, nt.NestedArray(base.ty.dtype, rest), POSTFIX, kind="row", **flags)
         if base.kind == "const_array":
