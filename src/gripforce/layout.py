@@ -24,7 +24,19 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["field_names", "new_record", "record", "to_dict"]
+__all__ = ["SINGLE_PRECISION", "field_names", "new_record", "record", "to_dict"]
+
+
+class _TargetFlag(int):
+    """An int that the C translator recognises by identity (see :data:`SINGLE_PRECISION`)."""
+
+
+SINGLE_PRECISION = _TargetFlag(0)
+"""False wherever numba compiles; true only in C generated in single precision.
+
+An algorithm may branch on it where float arithmetic needs another formula than double (the branch numba sees is
+the double one, so simulator results do not change): ``if SINGLE_PRECISION: ... else: ...``.
+"""
 
 
 def _module_hash(depth: int) -> str:
@@ -58,7 +70,7 @@ def record(tag: str, *fields: tuple[str, int | tuple[int, ...]]) -> np.dtype:
         else:
             raise ValueError(f"layout {tag!r}: field {name!r} has an invalid shape {shape!r}")
     titles = [f"{tag}@{_module_hash(1)}"] + [None] * (len(fields) - 1)
-    return np.dtype({"names": names, "formats": formats, "titles": titles})
+    return np.dtype({"names": names, "formats": formats, "titles": titles}, align=True)
 
 
 def field_names(dtype: np.dtype) -> tuple[str, ...]:

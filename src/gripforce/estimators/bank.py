@@ -20,7 +20,7 @@ import numpy as np
 
 from gripforce.canonical import canonical_from_workpiece
 from gripforce.estimators.base import REF_AMP_V, REF_FREQS_HZ, EstimatorConfig, excitation_scale, new_output
-from gripforce.layout import new_record
+from gripforce.layout import SINGLE_PRECISION, new_record
 from gripforce.params import Gripper, Workpiece
 from gripforce.plant import Plant, hold_weights, zoh
 
@@ -75,8 +75,15 @@ def bank_advance(p, s, out, y: float) -> float:
         yp = s.yprev
         up = s.uprev
         for j in range(4):
-            out.v[j] = p.phi[j] * out.v[j] + p.g0[j] * yp + p.g1[j] * y + p.gc[j] * curv
-            out.w[j] = p.phi[j] * out.w[j] + p.h[j] * up
+            if SINGLE_PRECISION:
+                # Increment form with phi - 1 computed in double: rounding phi = exp(-lambda Ts) itself to float would
+                # move the slow poles (phi = 0.9995 at lambda = 5/s, Ts = 1e-4 s) by ~6e-5 relative and bias the
+                # canonical states xhat_i = ahat_i v_i + bhat_i w_i, which are O(1e4) and cancel in u_eq.
+                out.v[j] = out.v[j] + (p.phi_m1[j] * out.v[j] + p.g0[j] * yp + p.g1[j] * y + p.gc[j] * curv)
+                out.w[j] = out.w[j] + (p.phi_m1[j] * out.w[j] + p.h[j] * up)
+            else:
+                out.v[j] = p.phi[j] * out.v[j] + p.g0[j] * yp + p.g1[j] * y + p.gc[j] * curv
+                out.w[j] = p.phi[j] * out.w[j] + p.h[j] * up
         for i in range(3):
             s.eps[i] *= p.phi[1 + i]
     return curv

@@ -67,7 +67,7 @@ PARAMS = record("estimator:physical", *bank.PARAM_FIELDS,
 STATE = record("estimator:physical/state", *bank.STATE_FIELDS,
                ("chain", 10),  # force chain (5) then input chain (5)
                ("vartheta", 3),  # scaled estimate (m_w, b_w, k_w) / nominal
-               ("P", (3, 3)),  # covariance (scaled coordinates)
+               ("P", 9),  # covariance (scaled coordinates), 3 x 3 row-major
                ("reg", 4),  # (z, phi_m, phi_b, phi_k)
                ("stale", 1),  # samples since the canonical theta was refreshed
                ("phi", 3), ("pphi", 3),  # scaled regressor, P phi (scratch)
@@ -163,7 +163,7 @@ def update(p, s, out, y: float, adapt: bool) -> None:
                                     out.theta)
             s.stale = 0.0
         # m_w is only weakly identifiable (spec §4.3): the confidence follows b_w and k_w.
-        s.confp = bank.confidence(p, max(s.P[1, 1], s.P[2, 2]))
+        s.confp = bank.confidence(p, max(s.P[4], s.P[8]))
         if not bank.finite8(out.theta):
             out.status = 1.0
     elif s.stale > 0.0:
@@ -239,7 +239,7 @@ def pack(cfg: PhysicalConfig, ctx: PackContext) -> tuple[np.ndarray, np.ndarray,
     for name, value in own.items():
         p[name][0] = value
     s["vartheta"] = 1.0
-    s["P"][0] = cfg.p0 * np.eye(3)
+    s["P"][0] = (cfg.p0 * np.eye(3)).ravel()
     out["workpiece"][0] = wp_nom
     return p, s, out
 

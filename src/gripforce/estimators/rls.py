@@ -39,7 +39,7 @@ PARAMS = record("estimator:rls", *bank.PARAM_FIELDS,
                 ("invz", 1))  # 1 / signal scale of the regression [1/N]
 STATE = record("estimator:rls/state", *bank.STATE_FIELDS,
                ("vartheta", 8),  # scaled estimate theta / theta_nom
-               ("P", (8, 8)),  # covariance (scaled coordinates)
+               ("P", 64),  # covariance (scaled coordinates), 8 x 8 row-major
                ("phi", 8), ("pphi", 8))  # scaled regressor, P phi (scratch)
 
 
@@ -58,7 +58,7 @@ def update(p, s, out, y: float, adapt: bool) -> None:
             out.theta[i] = s.vartheta[i] * p.thnom[i]
         p_worst = 0.0
         for i in range(8):
-            p_worst = max(p_worst, s.P[i, i])
+            p_worst = max(p_worst, s.P[9 * i])
         s.confp = bank.confidence(p, p_worst)
         if out.theta[4] < p.b1floor:
             out.theta[4] = p.b1floor
@@ -83,7 +83,7 @@ def pack(cfg: RLSConfig, ctx: PackContext) -> tuple[np.ndarray, np.ndarray, np.n
     if not cfg.estimate_b1:
         # theta_nom's b1 is the known C_p B_p exactly; a zero row and column keep RLS from moving it.
         p_init[4, 4] = 0.0
-    s["P"][0] = p_init
+    s["P"][0] = p_init.ravel()
     return p, s, out
 
 

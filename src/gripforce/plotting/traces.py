@@ -38,8 +38,8 @@ def _workpiece_text(result: SimulationResult) -> str:
 
 def _steady_s(result: SimulationResult) -> float:
     """Duration of the steady window the ripple and chattering metrics are measured on [s]."""
-    from gripforce.sim.engine import METRIC_OPTIONS
     from gripforce.metrics import steady_window_start
+    from gripforce.sim.engine import METRIC_OPTIONS
 
     n = result.time_s.shape[0] - result.k_force
     return (n - steady_window_start(n, METRIC_OPTIONS[0])) * result.scenario.sample_period_s

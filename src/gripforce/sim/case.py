@@ -12,7 +12,7 @@ from gripforce import registry
 from gripforce.errors import ConfigError
 from gripforce.estimators import build_estimator
 from gripforce.estimators.base import OUTPUT as EST_OUTPUT
-from gripforce.plant import Plant
+from gripforce.plant.sampled import pack_linear
 from gripforce.scenario.types import Scenario
 from gripforce.sim.engine import Batch
 from gripforce.sim.protocol import ProtocolArrays
@@ -61,18 +61,14 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
     Ts = first.sample_period_s
     nc = len(scenarios)
     shared = dataclasses.replace(first.protocol, force_N=1.0)
-    Ad = np.empty((nc, 4, 4))
-    Bd = np.empty((nc, 4))
-    C = np.empty((nc, 4))
+    plants: list[np.ndarray] = []
     packed: list[Packed] = []
     cache: dict[Any, Packed] = {}
-    for i, sc in enumerate(scenarios):
+    for sc in scenarios:
         if (sc.controller, sc.estimator, sc.sample_period_s, dataclasses.replace(sc.protocol, force_N=1.0)) != (
                 first.controller, first.estimator, Ts, shared):
             raise ConfigError("a batch shares its controller, estimator, sample period and protocol timing")
-        plant = Plant(gripper=sc.gripper, workpiece=sc.workpiece)
-        Ad[i], Bd[i] = plant.discretize(Ts)
-        C[i] = plant.C
+        plants.append(pack_linear(sc.gripper, sc.workpiece, Ts))
         # Cases with the same model gripper and configurations share their records (copied below).
         key = (sc.model_gripper or sc.gripper, sc.controller_config, sc.estimator_config)
         if key not in cache:
@@ -84,7 +80,7 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
     eo = _stack([p.eo for p in packed])
     assert eo.dtype == EST_OUTPUT
     return Batch(
-        Ad=Ad, Bd=Bd, C=C,
+        plant=_stack(plants),
         ep=_stack([p.ep for p in packed]), es=_stack([p.es for p in packed]), eo=eo,
         cp=_stack([p.cp for p in packed]), cs=_stack([p.cs for p in packed]), co=_stack([p.co for p in packed]),
         force_N=np.array([sc.protocol.force_N for sc in scenarios]),

@@ -21,6 +21,7 @@ from numba import types
 from numba.extending import intrinsic, overload
 
 from gripforce.metrics import N_METRICS, force_metrics_into
+from gripforce.plant.sampled import force, zoh_step
 from gripforce.sim.noise import case_seed, next_normal
 from gripforce.sim.sample import controller_sample
 
@@ -67,9 +68,7 @@ class Batch(NamedTuple):
     output records are updated in place: after a run they hold each case's final state.
     """
 
-    Ad: np.ndarray  # (nc, 4, 4) exact ZOH transition of the plant
-    Bd: np.ndarray  # (nc, 4)
-    C: np.ndarray  # (nc, 4) force output map
+    plant: np.ndarray  # (nc,) plant records (gripforce.plant.sampled.LINEAR)
     ep: np.ndarray  # (nc,) estimator parameter records
     es: np.ndarray  # (nc,) estimator state records (in/out)
     eo: np.ndarray  # (nc,) estimator output records (in/out)
@@ -139,14 +138,18 @@ def _borrow_compiled(a):
 
 
 @numba.njit(cache=True, inline="always")
-def zoh_step(Ad, Bd, x0: float, x1: float, x2: float, x3: float, u: float) -> tuple[float, float, float, float]:
-    """The plant over one period under the held ``u``: ``x <- Ad x + Bd u`` (exact zero-order hold)."""
-    return (
-        Bd[0] * u + Ad[0, 0] * x0 + Ad[0, 1] * x1 + Ad[0, 2] * x2 + Ad[0, 3] * x3,
-        Bd[1] * u + Ad[1, 0] * x0 + Ad[1, 1] * x1 + Ad[1, 2] * x2 + Ad[1, 3] * x3,
-        Bd[2] * u + Ad[2, 0] * x0 + Ad[2, 1] * x1 + Ad[2, 2] * x2 + Ad[2, 3] * x3,
-        Bd[3] * u + Ad[3, 0] * x0 + Ad[3, 1] * x1 + Ad[3, 2] * x2 + Ad[3, 3] * x3,
-    )
+def quantize(y: float, step: float) -> float:
+    """``y`` rounded to the nearest multiple of ``step`` (half up).
+
+    Where ``|y / step| >= 2^52`` the doubles near ``y`` are already coarser than ``step``: ``y`` is returned as it
+    is (and math.floor's int64 cannot overflow). Written as a branch rather than with np.floor on purpose: LLVM
+    then keeps the division off the path of a sample without quantisation (with np.floor it computes the division
+    on every sample and selects its result, which lengthens every closed-loop step by its latency).
+    """
+    q = y / step + 0.5
+    if abs(q) < 4503599627370496.0:
+        return step * math.floor(q)
+    return y
 
 
 @numba.njit(cache=True)
@@ -175,11 +178,9 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     adapt = _borrow(b.adapt)
     trace = _borrow(trace)
     n = mode.shape[0]
-    # The plant lives in scalar locals: with array state, LLVM must assume the trace and window stores alias it
-    # and reloads every element each step (4x slower).
-    Ad = _borrow(b.Ad[i])
-    Bd = _borrow(b.Bd[i])
-    c0, c1, c2, c3 = b.C[i, 0], b.C[i, 1], b.C[i, 2], b.C[i, 3]
+    # The plant state lives in scalar locals: with array state, LLVM must assume the trace and window stores alias
+    # it and reloads every element each step (4x slower).
+    pl = b.plant[i]
     x0 = 0.0
     x1 = 0.0
     x2 = 0.0
@@ -199,7 +200,7 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     term = COMPLETED
     k = 0
     while k < n:
-        y_true = c0 * x0 + c1 * x1 + c2 * x2 + c3 * x3
+        y_true = force(pl, x0, x1, x2, x3)
         if not math.isfinite(y_true):
             term = DIVERGED
             break
@@ -210,8 +211,7 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
         if noise_std > 0.0:
             y_s += noise_std * next_normal(rng)
         if quant > 0.0:
-            # np.floor keeps the float: math.floor returns an int64, which overflows for a tiny step.
-            y_s = quant * np.floor(y_s / quant + 0.5)
+            y_s = quantize(y_s, quant)
         if delay > 0:
             ring[k % (delay + 1)] = y_s
             y_m = ring[(k + 1) % (delay + 1)] if k >= delay else 0.0
@@ -255,7 +255,7 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
         if k >= k_m0:
             y_win[k - k_m0] = y_true
             u_win[k - k_m0] = u
-        x0, x1, x2, x3 = zoh_step(Ad, Bd, x0, x1, x2, x3, u)
+        x0, x1, x2, x3 = zoh_step(pl, x0, x1, x2, x3, u)
         k += 1
     if record:
         for kk in range(k, n):
@@ -288,7 +288,7 @@ def run_batch(b: Any, out: Any) -> None:
     """Simulate every case of the :class:`Batch` ``b`` on all cores, into the :class:`Outputs` ``out``."""
     trace, metrics, termination, steps = out.trace, out.metrics, out.termination, out.steps
     dummy = np.zeros((1, trace.shape[2]))
-    for i in numba.prange(b.Ad.shape[0]):
+    for i in numba.prange(b.plant.shape[0]):
         _one_case(b, i, trace, metrics, termination, steps, dummy)
 
 
@@ -298,5 +298,5 @@ def run_batch_serial(b: Any, out: Any) -> None:
     (and a single case needs no thread pool, whose start costs more than the case)."""
     trace, metrics, termination, steps = out.trace, out.metrics, out.termination, out.steps
     dummy = np.zeros((1, trace.shape[2]))
-    for i in range(b.Ad.shape[0]):
+    for i in range(b.plant.shape[0]):
         _one_case(b, i, trace, metrics, termination, steps, dummy)

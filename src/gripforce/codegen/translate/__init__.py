@@ -44,7 +44,7 @@ def _argtypes(func: Any, disp: Any, sig: Any) -> tuple[Any, ...]:
 def translate(functions: Callable[..., Any] | Iterable[Callable[..., Any]],
               signatures: Mapping[Any, Any] | Iterable[Any] | None = None, precision: str = "double",
               prefix: str = "gf_", *, struct_names: Mapping[Any, str] | None = None, export: bool = True,
-              check_numba: bool = True) -> Translation:
+              check_numba: bool = True, reserved: Iterable[str] = ()) -> Translation:
     """Translate the njit ``functions`` (and the njit functions they call) to C99.
 
     Parameters
@@ -69,6 +69,8 @@ def translate(functions: Callable[..., Any] | Iterable[Callable[..., Any]],
     check_numba
         Compile every translated function with numba for the inferred argument types and require numba's result
         type (a second, independent typing of the whole call tree).
+    reserved
+        File-scope C names the translation must not use (those of the code it is linked with).
 
     Returns
     -------
@@ -89,7 +91,7 @@ def translate(functions: Callable[..., Any] | Iterable[Callable[..., Any]],
         sigs = list(signatures)
         if len(sigs) != len(funcs):
             raise TranslateError(f"{len(sigs)} signatures for {len(funcs)} functions")
-    program = Program(precision, prefix, struct_names, check_numba)
+    program = Program(precision, prefix, struct_names, check_numba, tuple(reserved))
     entries = []
     for f, sig in zip(funcs, sigs, strict=True):
         py, disp = py_function(f)

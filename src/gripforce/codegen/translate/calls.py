@@ -6,6 +6,7 @@ import ast
 import builtins
 import inspect
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,11 @@ from gripforce.codegen.translate.types import (
     unlit,
 )
 
-__all__ = ["call", "power"]
+__all__ = ["GENERIC", "call", "power"]
+
+GENERIC: dict[Any, Callable[[tuple[Any, ...]], Any]] = {}
+"""Plain functions that numba resolves by ``@overload`` (dispatch by type): function -> resolver. The resolver
+maps the numba argument types of a call to the njit function numba compiles for them, which is translated."""
 
 # Scalar math: the libm function numba calls (its LLVM intrinsic or extern lowers to it) and the result kind:
 # "real" (float64), "int" (math.floor & co. return int64 in numba), "test" (bool, C99 classification macros).
@@ -54,6 +59,10 @@ def call(ex: Any, node: ast.Call) -> CExpr:
     if f.kind != "callable":
         raise ex.err(node, f"calls {f.ty or f.kind}, which is not a function")
     obj = f.const
+    if inspect.isfunction(obj) and obj in GENERIC:
+        if node.keywords:
+            raise ex.err(node, "keyword arguments to a function dispatched by type are not in the subset")
+        obj = GENERIC[obj](tuple(unlit(ex.expr(a).ty) for a in node.args))
     if isinstance(obj, Dispatcher) or inspect.isfunction(obj):
         return _user(ex, node, obj)
     if node.keywords:

@@ -73,7 +73,7 @@ class Translation:
 class Program:
     """Collects what one translation needs while its functions are translated."""
 
-    def __init__(self, precision: str, prefix: str, struct_names: Any, check: bool) -> None:
+    def __init__(self, precision: str, prefix: str, struct_names: Any, check: bool, reserved: Any = ()) -> None:
         self.ct = CTypes(precision, prefix)
         self.prefix = prefix
         self.check = check
@@ -81,7 +81,7 @@ class Program:
         self.funcs: dict[tuple[Any, tuple[Any, ...]], TranslatedFunction] = {}
         self.order: list[TranslatedFunction] = []
         self.stack: list[tuple[Any, tuple[Any, ...]]] = []
-        self.names: set[str] = {self.ct.real}
+        self.names: set[str] = {self.ct.real, *reserved}
         self.helpers: list[str] = []
         self.consts: dict[Any, tuple[str, str]] = {}
 

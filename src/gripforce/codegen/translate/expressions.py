@@ -55,6 +55,7 @@ from gripforce.codegen.translate.types import (
     unlit,
     wrap_int64,
 )
+from gripforce.layout import SINGLE_PRECISION
 
 __all__ = ["Expressions"]
 
@@ -155,6 +156,8 @@ class Expressions:
 
     def value_of(self, value: Any, node: ast.AST, hint: str) -> CExpr:
         """A module-level value: a constant, a constant tuple or array, a function or a module."""
+        if value is SINGLE_PRECISION:  # false for numba, true in C generated in single precision
+            return self.constant(bool(self.fn.program.ct.single))
         if isinstance(value, (bool, np.bool_)):
             return self.constant(bool(value))
         if isinstance(value, np.uint64):

@@ -101,7 +101,10 @@ class StructRegistry:
         cur = 0
         taken: set[str] = set()
         npad = 0
+        real_fields = set(rec.dtype.names or ())  # a field's title is an alias at the same offset: not a member
         for f in rec.members:
+            if f[0] not in real_fields:
+                continue
             fd, size, align, fmt = self._member(f, st.c_name)
             fd.c = c_identifier(fd.py, taken) or ""
             if not fd.c:
