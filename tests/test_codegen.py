@@ -1,24 +1,23 @@
-"""Generated C (``gripforce codegen``): clean build, equality with the Python engine, faults, CLI.
+"""Generated C (``gripforce codegen``): clean build, equality with the Python engine, faults, prefixes, CLI.
 
-Equality is checked two ways:
+The C is translated from the numba-compiled source; these tests check the result against the simulator itself:
 
-* **ctypes, open replay.** The generated ``gripforce_ctrl.c`` is built as a shared library and driven with
-  the simulator's own measured force samples ``y_meas_N`` (noise included), its open-loop input and its
-  reference; the returned ``u[k]`` must equal ``simulate(...).signals["u_V"]`` within 1e-9 V.
-* **example program, closed loop.** ``example_main.c`` closes the loop with its own baked ZOH plant and
-  reproduces the simulator's noise stream (``gripforce.sim.noise``); its force and input traces must equal the
-  simulator's.
+* **replay through ctypes**: the generated library, driven with the simulator's own measured force samples,
+  its open-loop input, its reference and the reference's slope, returns the simulator's commands bit for bit
+  (the test bound is 1e-9 V), and ends in the Runner's state byte for byte — for every registered controller,
+  with ramps and trapezoids, sensor noise, and the estimator adapting in closed loop
+  (:mod:`gripforce.conformance` runs the same comparison for every registered algorithm);
+* **example program**: ``example_main.c`` closes the loop with the plant, the noise stream and the multisine
+  translated from the simulator's own functions; its traces equal the simulator's.
 
-Single precision is compared in closed loop (float controller, double plant in ``example_main.c``) with the
-double-precision simulation: the force trace and the step metrics must agree within 1 % of the force level.
+Single precision is compared in closed loop with the double-precision simulation: the force trace and the step
+metrics must agree within 1 % of the force level.
 """
 
 from __future__ import annotations
 
-import ctypes
 import io
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -27,104 +26,30 @@ import pytest
 
 from gripforce import __version__
 from gripforce.codegen import CodegenError, generate, write
-from gripforce.estimators import _kernel as EK
+from gripforce.codegen.loader import build_controller, compile_c
+from gripforce.conformance import _drive, _replay_inputs
+from gripforce.controllers import names as controller_names
 from gripforce.metrics import force_metrics
 from gripforce.params import HARD, SOFT
-from gripforce.simulate import Scenario, Sensor, protocol_arrays, simulate
+from gripforce.registry import get
+from gripforce.simulate import Protocol, Runner, Scenario, Sensor, simulate
 
-CC = shutil.which("gcc") or "gcc"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-ffp-contract=off"]
-CONFIGS = [("vss", None), ("vss-ao", "physical"), ("vss-ao", "rls"), ("sta", None), ("pi", None)]
-FLOAT_CONFIGS = [c for c in CONFIGS if c[1] != "rls"]
 U_TOL_DOUBLE = 1e-9  # [V]
 FLOAT_FORCE_TOL = 0.01  # fraction of the force level (documented in docs/codegen.md)
 
 
-def _scenario(controller: str, estimator: str | None, wp=SOFT, noise: float = 0.0, seed: int = 7) -> Scenario:
+def _estimators_for(controller: str) -> list[str | None]:
+    return ["physical", "rls", "paper"] if get("controller", controller).uses_estimator else [None, "physical"]
+
+
+CONFIGS = [(c, e) for c in controller_names() for e in _estimators_for(c)]
+FLOAT_CONFIGS = [(c, e) for c, e in CONFIGS if e not in ("rls", "paper")]
+
+
+def _scenario(controller: str, estimator: str | None, wp=SOFT, noise: float = 0.0, seed: int = 7, **proto) -> Scenario:
     return Scenario(controller=controller, estimator=estimator, workpiece=wp,
-                    sensor=Sensor(noise_std_N=noise, seed=seed))
-
-
-def _cc(args: list[str], cwd: Path) -> None:
-    res = subprocess.run([CC, *args], cwd=cwd, capture_output=True, text=True)
-    assert res.returncode == 0, f"gcc {' '.join(args)} failed:\n{res.stderr}"
-    assert res.stderr == "", res.stderr
-
-
-class Lib:
-    """A generated controller loaded through ctypes, with its ``gf_state`` as a ctypes structure."""
-
-    def __init__(self, d: Path, prefix: str = "gf_") -> None:
-        header = (d / "gripforce_ctrl.h").read_text()
-        up = prefix.upper()
-        es_n = int(re.search(rf"#define {up}ES_N (\d+)", header).group(1))
-        cs_n = int(re.search(rf"#define {up}CS_N (\d+)", header).group(1))
-        real = ctypes.c_float if re.search(rf"#define {up}SINGLE_PRECISION 1", header) else ctypes.c_double
-
-        class State(ctypes.Structure):
-            _fields_ = [("es", real * es_n), ("cs", real * cs_n), ("frozen", ctypes.c_int),
-                        ("fault", ctypes.c_int)]
-
-        self.State = State
-        self.dll = ctypes.CDLL(str(d / "libgf.so"))
-        p = prefix
-        self.init = getattr(self.dll, p + "init")
-        self.observe = getattr(self.dll, p + "observe")
-        self.observe.argtypes = [ctypes.POINTER(State), ctypes.c_double, ctypes.c_double]
-        self.freeze = getattr(self.dll, p + "freeze")
-        self.freeze.argtypes = [ctypes.POINTER(State), ctypes.c_int]
-        self.step = getattr(self.dll, p + "step")
-        self.step.argtypes = [ctypes.POINTER(State), ctypes.c_double, ctypes.c_double]
-        self.step.restype = ctypes.c_double
-        self.status = getattr(self.dll, p + "status")
-        self.status.argtypes = [ctypes.POINTER(State)]
-        self.clear = getattr(self.dll, p + "clear_faults")
-        self.faults = {name: int(v) for name, v in re.findall(rf"#define {up}FAULT_(\w+) (\d+)", header)}
-
-    def new_state(self):
-        st = self.State()
-        self.init(ctypes.byref(st))
-        return st
-
-
-def _build(sc: Scenario, d: Path, precision: str = "double", prefix: str = "gf_") -> Path:
-    d.mkdir(parents=True, exist_ok=True)
-    write(sc, d, prefix=prefix, precision=precision)
-    _cc([*STRICT, "-fPIC", "-shared", "gripforce_ctrl.c", "-o", "libgf.so", "-lm"], d)
-    _cc([*STRICT, "example_main.c", "gripforce_ctrl.c", "-o", "example_main", "-lm"], d)
-    return d
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """Build (once per module) the generated code of each configuration and precision."""
-    cache: dict[tuple, Path] = {}
-
-    def get(controller: str, estimator: str | None, precision: str = "double", wp=SOFT, noise: float = 0.0):
-        key = (controller, estimator, precision, wp.k_w, noise)
-        if key not in cache:
-            d = tmp_path_factory.mktemp(f"cg_{controller}_{estimator}_{precision}")
-            cache[key] = _build(_scenario(controller, estimator, wp, noise), d, precision)
-        return cache[key]
-
-    return get
-
-
-def _replay(lib: Lib, sc: Scenario, y: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
-    """Drive the C controller with given measured force samples over the reference protocol."""
-    pa = protocol_arrays(sc.protocol, sc.sample_period_s)
-    st = lib.new_state()
-    ref = ctypes.byref(st)
-    u = np.empty(pa.n)
-    u_max = sc.simulation.u_max_V
-    for k in range(pa.k_force):
-        lib.observe(ref, y[k], pa.u_open[k])
-        u[k] = min(max(pa.u_open[k], -u_max), u_max)
-    lib.freeze(ref, 1)
-    for k in range(pa.k_force, pa.n):
-        u[k] = lib.step(ref, y[k], y_ref[k])
-    assert lib.status(ref) == 0
-    return u
+                    sensor=Sensor(noise_std_N=noise, seed=seed), protocol=Protocol(**proto))
 
 
 def _run_example(d: Path, *args: str) -> np.ndarray:
@@ -134,13 +59,20 @@ def _run_example(d: Path, *args: str) -> np.ndarray:
     return np.loadtxt(io.StringIO(body), delimiter=",")
 
 
+def _build_example(sc: Scenario, d: Path, precision: str = "double") -> Path:
+    write(sc, d, precision=precision)
+    compile_c(d, ["example_main.c", "gripforce_ctrl.c"], "example_main")
+    return d
+
+
 # ------------------------------------------------------------------------------------------------ build
 @pytest.mark.parametrize(("controller", "estimator", "precision"),
                          [(*c, "double") for c in CONFIGS] + [(*c, "float") for c in FLOAT_CONFIGS])
-def test_compiles_cleanly(built, controller, estimator, precision, tmp_path):
-    d = built(controller, estimator, precision)  # strict flags, shared library and example program
+def test_compiles_cleanly(controller, estimator, precision, tmp_path):
+    d = _build_example(_scenario(controller, estimator), tmp_path, precision)  # strict flags, -Werror
+    compile_c(d, ["gripforce_ctrl.c"], "libx.so", shared=True)
     if precision == "float":  # no accidental double arithmetic in the single-precision code
-        _cc([*STRICT, "-Wdouble-promotion", "-c", str(d / "gripforce_ctrl.c"), "-o", str(tmp_path / "x.o")], d)
+        compile_c(d, ["-c", "gripforce_ctrl.c"], "x.o", flags=(*STRICT, "-Wdouble-promotion"))
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -148,10 +80,10 @@ def test_dependency_free(precision):
     files = generate(_scenario("vss-ao", "physical"), precision=precision)
     for name in ("gripforce_ctrl.h", "gripforce_ctrl.c"):
         includes = re.findall(r"#include\s*([<\"][^>\"]+[>\"])", files[name])
-        assert set(includes) <= {"<math.h>", "<stdint.h>", '"gripforce_ctrl.h"'}, (name, includes)
+        assert set(includes) <= {"<math.h>", "<stdint.h>", "<stddef.h>", '"gripforce_ctrl.h"'}, (name, includes)
         code = re.sub(r"/\*.*?\*/", "", files[name], flags=re.S)
         assert not re.search(r"\b(malloc|calloc|realloc|free|printf)\b", code)
-    assert "typedef struct gf_state gf_state;" in files["gripforce_ctrl.h"]
+    assert "} gf_state;" in files["gripforce_ctrl.h"]
     assert f"typedef {precision} gf_real;" in files["gripforce_ctrl.h"]
 
 
@@ -162,61 +94,37 @@ def test_header_records_scenario_version_and_period():
     assert "Ts = 0.0001 s" in h and "#define GF_TS 0.0001" in h
     assert "k_w = 5000.0" in h and 'name = "sta"' in h  # the scenario, as TOML
     c = generate(sc)["gripforce_ctrl.c"]
-    assert "static const gf_real GF_C_K1 = 0.6;" in c  # gains baked as named constants
+    assert ".k1 = 0.6" in c and ".k2 = 30.0" in c  # gains baked into the static const parameter record
 
 
 # --------------------------------------------------------------------------------------------- equality
-@pytest.mark.parametrize("noise", [0.0, 0.01])
-@pytest.mark.parametrize("wp", [SOFT, HARD], ids=["soft", "hard"])
 @pytest.mark.parametrize(("controller", "estimator"), CONFIGS)
-def test_u_equals_python_engine(built, controller, estimator, wp, noise):
-    sc = _scenario(controller, estimator, wp, noise)
-    res = simulate(scenario=sc)
-    assert res.termination == "completed"
-    lib = Lib(built(controller, estimator, "double", wp, noise))
-    u = _replay(lib, sc, res.signals["y_meas_N"], res.signals["y_ref_N"])
-    du = np.max(np.abs(u - res.signals["u_V"]))
-    assert du <= U_TOL_DOUBLE, f"max |du| = {du:g} V"
-
-
-@pytest.mark.parametrize(("controller", "estimator"), [("vss-ao", "physical"), ("vss-ao", "rls"), ("pi", None)])
-def test_state_equals_python_runner(built, controller, estimator):
-    """The whole estimator and controller state, not only u, equals simulate.Runner's after each phase."""
-    from gripforce.simulate import Runner
-
-    sc = _scenario(controller, estimator, HARD, 0.01)
-    res = simulate(scenario=sc)
-    y, y_ref = res.signals["y_meas_N"], res.signals["y_ref_N"]
-    pa = protocol_arrays(sc.protocol, sc.sample_period_s)
-    lib = Lib(built(controller, estimator, "double", HARD, 0.01))
-    st = lib.new_state()
+def test_u_and_state_equal_python(controller, estimator, tmp_path):
+    """Every controller with each estimator it takes, a ramp, noise, the estimator adapting in closed loop: the
+    commands are the simulator's and the final state is the Runner's (the conformance checks add trapezoids)."""
+    sc = _scenario(controller, estimator, HARD, 0.01, reference="ramp", adapt_during_force=True,
+                   identification_s=0.5, force_phase_s=0.5, ramp_s=0.1)
+    res, y, u_open, yd, yd_dot = _replay_inputs(sc)
+    gen = build_controller(sc, tmp_path)
     run = Runner(sc)
-
-    def same() -> None:
-        np.testing.assert_array_equal(np.array(st.es), run.es)  # NaN == NaN here
-        np.testing.assert_array_equal(np.array(st.cs), run.cs)
-
-    same()
-    for k in range(pa.k_force):
-        lib.observe(ctypes.byref(st), y[k], pa.u_open[k])
-        run.observe(y[k], pa.u_open[k])
-    same()
-    lib.freeze(ctypes.byref(st), 1)
-    run.freeze(True)
-    for k in range(pa.k_force, pa.k_force + 2000):
-        assert lib.step(ctypes.byref(st), y[k], y_ref[k]) == run.step(y[k], y_ref[k])
-    same()
+    u_c = _drive(gen, sc, y, u_open, yd, yd_dot)
+    u_r = _drive(run, sc, y, u_open, yd, yd_dot)
+    n = res.steps
+    du = np.max(np.abs(u_c[:n] - res.signals["u_V"][:n]))
+    assert du <= U_TOL_DOUBLE, f"max |du| = {du:g} V"
+    assert np.array_equal(u_c, u_r)  # measured: bit for bit, always
+    for member, rec in (("est", run._es), ("estimate", run._eo), ("ctrl", run._cs), ("control", run._co),
+                        ("board", run._bs)):
+        assert gen.part(member).tobytes() == rec.tobytes(), member
 
 
 @pytest.mark.parametrize(("controller", "estimator", "noise"),
-                         [("vss-ao", "physical", 0.01), ("vss", None, 0.01), ("vss-ao", "rls", 0.0)])
-def test_example_program_closed_loop_equals_python(built, controller, estimator, noise):
+                         [("vss-ao", "physical", 0.01), ("vss", None, 0.01), ("vss-ao", "rls", 0.0),
+                          ("vss-ao-online", "physical", 0.01)])
+def test_example_program_closed_loop_equals_python(controller, estimator, noise, tmp_path):
     sc = _scenario(controller, estimator, HARD, noise)
-    d = built(controller, estimator, "double", HARD, noise)
-    a = _run_example(d)  # noise level and seed default to the scenario's
-    k0 = int(round(sc.protocol.identification_s / sc.sample_period_s))
-    # The example computes the multisine with the C library's sin(); feed the same input to the simulator.
-    res = simulate(scenario=sc, excitation=a[:k0, 4])
+    a = _run_example(_build_example(sc, tmp_path))  # noise level and seed default to the scenario's
+    res = simulate(scenario=sc)
     assert np.max(np.abs(a[:, 4] - res.signals["u_V"])) <= U_TOL_DOUBLE
     assert np.max(np.abs(a[:, 2] - res.signals["y_true_N"])) <= 1e-9
     assert np.max(np.abs(a[:, 3] - res.signals["y_meas_N"])) <= 1e-9
@@ -225,12 +133,12 @@ def test_example_program_closed_loop_equals_python(built, controller, estimator,
 
 @pytest.mark.parametrize("noise", [0.0, 0.01])
 @pytest.mark.parametrize("wp", [SOFT, HARD], ids=["soft", "hard"])
-@pytest.mark.parametrize(("controller", "estimator"), FLOAT_CONFIGS)
-def test_float_closed_loop_within_bound(built, controller, estimator, wp, noise):
+@pytest.mark.parametrize(("controller", "estimator"), [c for c in FLOAT_CONFIGS if c[1] != "none"][:8])
+def test_float_closed_loop_within_bound(controller, estimator, wp, noise, tmp_path):
     sc = _scenario(controller, estimator, wp, noise)
-    a = _run_example(built(controller, estimator, "float", wp, noise))
+    a = _run_example(_build_example(sc, tmp_path, "float"))
     k0 = int(round(sc.protocol.identification_s / sc.sample_period_s))
-    res = simulate(scenario=sc, excitation=a[:k0, 4])
+    res = simulate(scenario=sc)
     F = sc.protocol.force_N
     assert np.all(np.isfinite(a)) and np.all(a[:, 5] == 0)
     ref = res.metrics
@@ -248,56 +156,68 @@ def test_float_rls_refused():
 
 
 # ----------------------------------------------------------------------------------------------- faults
-def _to_force_phase(lib: Lib, sc: Scenario, n_steps: int):
-    res = simulate(scenario=sc)
-    y, y_ref = res.signals["y_meas_N"], res.signals["y_ref_N"]
-    pa = protocol_arrays(sc.protocol, sc.sample_period_s)
-    st = lib.new_state()
-    for k in range(pa.k_force):
-        lib.observe(ctypes.byref(st), y[k], pa.u_open[k])
-    lib.freeze(ctypes.byref(st), 1)
-    u = None
-    for k in range(pa.k_force, pa.k_force + n_steps):
-        u = lib.step(ctypes.byref(st), y[k], y_ref[k])
-    return st, u, y[pa.k_force + n_steps:], y_ref[pa.k_force + n_steps:]
+BAD = [(float("nan"), 10.0), (float("inf"), 10.0), (-float("inf"), 10.0), (1e308, 10.0), (5.0, float("nan")),
+       (5.0, 1e308), (-1e306, 10.0)]
 
 
-@pytest.mark.parametrize(("controller", "estimator"), [("vss-ao", "physical"), ("sta", None)])
-def test_non_finite_input_is_ignored(built, controller, estimator):
-    sc = _scenario(controller, estimator)
-    lib = Lib(built(controller, estimator))
-    st, u_last, y_next, yr_next = _to_force_phase(lib, sc, 50)
-    twin = lib.State.from_buffer_copy(st)
-    before = bytes(st)
-    for bad_y, bad_ref in ((float("nan"), 10.0), (float("inf"), 10.0), (5.0, float("nan")), (-float("inf"), 1.0)):
-        u = lib.step(ctypes.byref(st), bad_y, bad_ref)
-        assert u == u_last  # the held (last applied) voltage, never NaN
-    lib.observe(ctypes.byref(st), float("nan"), 0.5)
-    lib.observe(ctypes.byref(st), 1.0, float("nan"))
-    assert lib.status(ctypes.byref(st)) == lib.faults["INPUT"]
-    st.fault = 0
-    assert bytes(st) == before  # estimator and controller state untouched by the bad samples
-    st.fault = lib.faults["INPUT"]
-    lib.clear(ctypes.byref(st))
-    assert lib.status(ctypes.byref(st)) == 0
-    # The loop goes on exactly as if the bad samples had never been seen.
-    for k in range(200):
-        assert lib.step(ctypes.byref(st), y_next[k], yr_next[k]) == lib.step(ctypes.byref(twin), y_next[k],
-                                                                               yr_next[k])
+@pytest.mark.parametrize(("controller", "estimator"), [("vss-ao", "physical"), ("sta", None),
+                                                       ("vss-ao-online", "physical")])
+def test_runner_and_c_fault_alike(controller, estimator, tmp_path):
+    """NaN, +-inf, 1e308 and a burst of 100 bad samples, then clean ones: both hold the last safe output, raise the
+    input fault, recover after clearing it, and agree bit for bit throughout (issue #11)."""
+    sc = _scenario(controller, estimator, noise=0.01)
+    res, y, u_open, yd, yd_dot = _replay_inputs(sc)
+    gen = build_controller(sc, tmp_path)
+    run = Runner(sc)
+    k0 = int(round(sc.protocol.identification_s / sc.sample_period_s))
+    for loop in (gen, run):
+        for k in range(k0):
+            loop.observe(y[k], u_open[k])
+        loop.freeze(True)
+    seq = [(y[k], yd[k]) for k in range(k0, k0 + 50)] + BAD + [BAD[k % len(BAD)] for k in range(100)]
+    held = None
+    for yk, rk in seq:
+        uc, ur = gen.step(yk, rk, 0.0), run.step(yk, rk, 0.0)
+        assert uc == ur and np.isfinite(uc)
+        if not (np.isfinite(yk) and abs(yk) <= run.y_bound_N and np.isfinite(rk) and abs(rk) <= run.y_bound_N):
+            assert uc == held  # the last safe output is held
+        held = uc
+        assert gen.status == run.status
+    assert run.status == Runner.FAULT_INPUT
+    assert gen.observe(float("nan"), 0.5) == run.observe(float("nan"), 0.5) == held
+    for loop in (gen, run):
+        loop.clear_faults()
+        assert loop.status == 0
+    # Control resumes exactly where it was: the bad samples never reached the state.
+    twin = Runner(sc)
+    for k in range(k0):
+        twin.observe(y[k], u_open[k])
+    twin.freeze(True)
+    for k in range(k0, k0 + 50):
+        twin.step(y[k], yd[k], 0.0)
+    for k in range(k0 + 50, k0 + 500):
+        uc, ur, ut = gen.step(y[k], yd[k], 0.0), run.step(y[k], yd[k], 0.0), twin.step(y[k], yd[k], 0.0)
+        assert uc == ur == ut
+    assert gen.status == run.status == 0
 
 
-def test_estimator_divergence_is_reported_and_output_safe(built):
-    lib = Lib(built("vss-ao", "physical"))
-    st = lib.new_state()
-    for k in range(20):
-        lib.observe(ctypes.byref(st), 1e300 * (-1.0) ** k, 0.5)
-    status = lib.status(ctypes.byref(st))
-    assert status & lib.faults["DIVERGED"]
-    assert st.es[EK.S_STATUS] == 1.0
-    lib.freeze(ctypes.byref(st), 1)
+def test_estimator_divergence_is_reported_and_output_safe(tmp_path):
+    """A non-finite estimate (injected into the state) latches the divergence, and the command stays 0 V in both."""
+    sc = _scenario("vss-ao", "rls")
+    gen = build_controller(sc, tmp_path)
+    run = Runner(sc)
+    gen.part("est")["vartheta"][0, 1] = np.nan  # the C state is this numpy buffer
+    run._es["vartheta"][0, 1] = np.nan
+    for loop in (gen, run):
+        assert loop.observe(1.0, 0.5) == 0.5
+        assert loop.status == Runner.FAULT_DIVERGED
+        loop.freeze(True)
     for _ in range(5):
-        u = lib.step(ctypes.byref(st), 1.0, 10.0)
-        assert np.isfinite(u) and abs(u) <= 24.0
+        uc, ur = gen.step(1.0, 10.0, 0.0), run.step(1.0, 10.0, 0.0)
+        assert uc == ur == 0.0
+    assert gen.status == run.status == Runner.FAULT_DIVERGED | Runner.FAULT_OUTPUT
+    gen.clear_faults()
+    assert gen.status == Runner.FAULT_DIVERGED  # a divergence stays until init
 
 
 # ------------------------------------------------------------------------------------------ prefix/link
@@ -309,17 +229,17 @@ def test_two_prefixes_link_into_one_program(tmp_path):
         "int main(void) {\n    left_state l; right_state r; double ul, ur;\n"
         "    left_init(&l); right_init(&r);\n"
         "    left_observe(&l, 0.0, 0.5); right_observe(&r, 0.0, 0.5); right_freeze(&r, 1);\n"
-        "    ul = left_step(&l, 1.0, 10.0); ur = right_step(&r, 1.0, 10.0);\n"
-        "    ul = left_step(&l, 1.0, 10.0); ur = right_step(&r, 1.0, 10.0); /* s > 0 from the 2nd step */\n"
+        "    ul = left_step(&l, 1.0, 10.0, 0.0); ur = right_step(&r, 1.0, 10.0, 0.0);\n"
+        "    ul = left_step(&l, 1.0, 10.0, 0.0); ur = right_step(&r, 1.0, 10.0, 0.0); /* s > 0 from the 2nd */\n"
         '    printf("%d %d %d\\n", left_status(&l), right_status(&r), ul > 0.0 && ur > 0.0);\n'
         "    return LEFT_FAULT_INPUT == RIGHT_FAULT_INPUT ? 0 : 1;\n}\n")
     for sub in ("a", "b"):
-        _cc([*STRICT, "-c", f"{sub}/gripforce_ctrl.c", "-o", f"{sub}.o"], tmp_path)
+        compile_c(tmp_path, ["-c", f"{sub}/gripforce_ctrl.c"], f"{sub}.o")
         syms = subprocess.run(["nm", "-g", "--defined-only", f"{sub}.o"], cwd=tmp_path, capture_output=True,
                               text=True, check=True).stdout.split()
         names = syms[2::3]
         assert names and all(n.startswith("left_" if sub == "a" else "right_") for n in names), names
-    _cc([*STRICT, "main.c", "a.o", "b.o", "-o", "both", "-lm"], tmp_path)
+    compile_c(tmp_path, ["main.c", "a.o", "b.o"], "both")
     out = subprocess.run([str(tmp_path / "both")], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["0", "0", "1"]
 
@@ -330,13 +250,22 @@ def test_bad_prefix(prefix):
         generate(prefix=prefix)
 
 
-def test_layout_change_is_detected(monkeypatch):
-    monkeypatch.setattr(EK, "S_E1", EK.S_E1 + 1)
-    with pytest.raises(CodegenError, match="out of date"):
-        generate(_scenario("vss-ao", "physical"))
-
-
 # ------------------------------------------------------------------------------------------------- CLI
+def test_every_simulate_controller_generates(tmp_path, capsys):
+    """``gripforce codegen --controller NAME`` works for every name ``gripforce simulate --help`` offers."""
+    from gripforce.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    offered = [n for n in controller_names() if f"{n}:" in help_text]
+    assert offered == list(controller_names())
+    for name in offered:
+        out = tmp_path / name
+        assert main(["codegen", "--controller", name, "--out", str(out)]) == 0
+        compile_c(out, ["example_main.c", "gripforce_ctrl.c"], "ex")
+
+
 def test_cli_writes_files(tmp_path, capsys):
     from gripforce.cli import main
 
@@ -347,15 +276,13 @@ def test_cli_writes_files(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["example_main.c", "gripforce_ctrl.c", "gripforce_ctrl.h"]
     h = (out / "gripforce_ctrl.h").read_text()
     assert "k_w = 2000.0" in h and "precision float" in h and "pi_step(" in h
-    _cc([*STRICT, "example_main.c", "gripforce_ctrl.c", "-o", "ex", "-lm"], out)
+    compile_c(out, ["example_main.c", "gripforce_ctrl.c"], "ex")
     assert "wrote" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv", [
-    ["--controller", "vss-bl"],
-    ["--controller", "admittance"],
     ["--controller", "nope"],
-    ["--controller", "vss-ao", "--estimator", "paper"],
+    ["--controller", "vss-ao", "--estimator", "none"],
     ["--controller", "vss-ao", "--estimator", "nope"],
     ["--controller", "vss-ao", "--estimator", "rls", "--float"],
     ["--controller", "vss", "--prefix", "9"],

@@ -39,6 +39,7 @@ __all__ = [
     "get",
     "names",
     "register",
+    "unregister",
 ]
 
 FAMILIES = ("controller", "estimator")
@@ -144,6 +145,14 @@ def register(spec: AlgorithmSpec) -> AlgorithmSpec:
         raise ValueError(f"{spec.family} {spec.name!r} reuses the parameter layout of {other.family} {other.name!r}")
     _REGISTRY[spec.family][spec.name] = spec
     _BY_TYPE[key] = spec
+    return spec
+
+
+def unregister(family: str, name: str) -> AlgorithmSpec:
+    """Remove a registered algorithm (plug-ins in tests; the built-ins come back only by re-import)."""
+    spec = get(family, name)
+    del _REGISTRY[family][name]
+    _BY_TYPE.pop(numba.from_dtype(spec.params), None)
     return spec
 
 

@@ -30,13 +30,11 @@ def force(pl, x0: float, x1: float, x2: float, x3: float) -> float:
 @numba.njit(cache=True, inline="always")
 def zoh_step(pl, x0: float, x1: float, x2: float, x3: float, u: float) -> tuple[float, float, float, float]:
     """The state after one period under the held ``u`` [V]: ``Ad x + Bd u`` (exact zero-order hold)."""
-    Ad = pl.Ad
-    Bd = pl.Bd
     return (
-        Bd[0] * u + Ad[0, 0] * x0 + Ad[0, 1] * x1 + Ad[0, 2] * x2 + Ad[0, 3] * x3,
-        Bd[1] * u + Ad[1, 0] * x0 + Ad[1, 1] * x1 + Ad[1, 2] * x2 + Ad[1, 3] * x3,
-        Bd[2] * u + Ad[2, 0] * x0 + Ad[2, 1] * x1 + Ad[2, 2] * x2 + Ad[2, 3] * x3,
-        Bd[3] * u + Ad[3, 0] * x0 + Ad[3, 1] * x1 + Ad[3, 2] * x2 + Ad[3, 3] * x3,
+        pl.Bd[0] * u + pl.Ad[0, 0] * x0 + pl.Ad[0, 1] * x1 + pl.Ad[0, 2] * x2 + pl.Ad[0, 3] * x3,
+        pl.Bd[1] * u + pl.Ad[1, 0] * x0 + pl.Ad[1, 1] * x1 + pl.Ad[1, 2] * x2 + pl.Ad[1, 3] * x3,
+        pl.Bd[2] * u + pl.Ad[2, 0] * x0 + pl.Ad[2, 1] * x1 + pl.Ad[2, 2] * x2 + pl.Ad[2, 3] * x3,
+        pl.Bd[3] * u + pl.Ad[3, 0] * x0 + pl.Ad[3, 1] * x1 + pl.Ad[3, 2] * x2 + pl.Ad[3, 3] * x3,
     )
 
 

@@ -1,0 +1,1 @@
+"""Algorithms written outside the package, as a user would, to prove the one-file design."""
