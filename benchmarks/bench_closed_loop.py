@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from gripforce import engine
+from gripforce.sim import engine
 from gripforce.params import KNOWN_BOX, Workpiece
 from gripforce.simulate import Scenario, pack_cases, protocol_arrays, simulate_batch
 

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gripforce import codegen, engine
+from gripforce import codegen
+from gripforce.sim import engine
 from gripforce.metrics import N_METRICS
 from gripforce.simulate import Scenario, pack_cases, protocol_arrays
 

@@ -166,7 +166,7 @@ def test_runner_and_c_fault_alike(controller, estimator, tmp_path):
     """NaN, +-inf, 1e308 and a burst of 100 bad samples, then clean ones: both hold the last safe output, raise the
     input fault, recover after clearing it, and agree bit for bit throughout (issue #11)."""
     sc = _scenario(controller, estimator, noise=0.01)
-    res, y, u_open, yd, yd_dot = _replay_inputs(sc)
+    _, y, u_open, yd, _ = _replay_inputs(sc)
     gen = build_controller(sc, tmp_path)
     run = Runner(sc)
     k0 = int(round(sc.protocol.identification_s / sc.sample_period_s))

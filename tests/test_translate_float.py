@@ -18,9 +18,9 @@ import numba
 import numpy as np
 import pytest
 
-from gripforce import noise
 from gripforce.codegen.translate import translate
 from gripforce.codegen.translate.build import STRICT_FLAGS, build
+from gripforce.sim import noise
 from test_translate_kernels import SIGNATURES
 from test_translate_records import PI_P, PI_S, SS_P, SS_S, pi_step, plant_step
 
@@ -57,7 +57,7 @@ def _to_float(rec: np.ndarray, dtype: np.dtype) -> np.ndarray:
 def test_float_source_is_single_precision(kernels):
     src = kernels.translation.source()
     assert "typedef float gf_real;" in src
-    assert "sqrtf(" in src and "logf(" in src and "cosf(" in src and "log10f(" in src
+    assert "sqrtf(" in src and "logf(" in src and "cosf(" in src and "sinf(" in src
     assert " 0.5f" in src and "2.0f * 3.1415927f" in src  # literals rounded once to float, with the suffix
 
 
@@ -145,22 +145,28 @@ def test_noise_within_bound(kernels):
         assert abs(math.sqrt(x) * math.cos(theta) - z_d) <= 1e-12 * (1.0 + abs(z_d))  # the bound's own inputs
 
 
-def test_ctrl_step_pi_kind_in_float(kernels):
-    """The PI kind of the translated controller kernel, by the same bound as the record PI law."""
-    from gripforce.controllers import _kernel as CK
-    from gripforce.simulate import Scenario, pack_cases
+def test_registered_pi_step_in_float(tmp_path):
+    """The registered PI controller's step, translated in single precision, by the same bound as the record PI."""
+    from gripforce.controllers import pi
+    from gripforce.estimators.base import new_output
+    from gripforce.simulate import Scenario, pack_algorithms
 
-    pk = pack_cases([Scenario(controller="pi")])
-    cp = pk.cp[0]
-    es = pk.es0[0]
+    pk = pack_algorithms(Scenario(controller="pi"))
+    recs = (pk.cp, pk.cs, pk.co, pk.eo)
+    sig = (*(numba.from_dtype(r.dtype) for r in recs), F, F, F)
+    tr = translate([pi.step], {pi.step: sig}, precision="float")
+    lib = build(tr, tmp_path, "pif", flags=FLOAT_FLAGS)
+    names = lib.translation.entries["step"].structs[:4]  # per argument; None for the scalars
+    kp, ki = float(pk.cp["kp"][0]), float(pk.cp["ki"][0])
     rng = np.random.default_rng(8)
     for _ in range(2000):
-        cs = pk.cs0[0].copy()
-        cs[CK.CS_ACTIVE] = 1.0
-        cs[CK.CS_INT] = rng.uniform(-1.0, 1.0)
+        cs = pk.cs.copy()
+        cs["active"] = 1.0
+        cs["integral"] = rng.uniform(-1.0, 1.0)
         y, yd = float(rng.uniform(0, 12)), float(rng.uniform(0, 12))
-        u_d = CK.ctrl_step(CK.PI, cp, cs.copy(), es, y, yd, 0.0)
-        u_f = kernels.ctrl_step(CK.PI, cp.astype(np.float32), cs.astype(np.float32), es.astype(np.float32), y, yd,
-                                0.0)
-        bound = 6.0 * U * (abs(cp[CK.C_KP]) * (abs(y) + abs(yd)) + abs(cp[CK.C_KI] * cs[CK.CS_INT]))
+        co = pk.co.copy()
+        u_d = pi.step(pk.cp[0], cs.copy()[0], co[0], new_output()[0], y, yd, 0.0)
+        args = [_to_float(r, lib.translation.structs[n]) for r, n in zip((pk.cp, cs, co, pk.eo), names, strict=True)]
+        u_f = lib.step(*args, y, yd, 0.0)
+        bound = 6.0 * U * (abs(kp) * (abs(y) + abs(yd)) + abs(ki * cs["integral"][0]))
         assert abs(u_f - u_d) <= bound
