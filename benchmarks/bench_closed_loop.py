@@ -22,9 +22,17 @@ import time
 
 import numpy as np
 
-from gripforce.sim import engine
+import numba
+
 from gripforce.params import KNOWN_BOX, Workpiece
-from gripforce.simulate import Scenario, pack_cases, protocol_arrays, simulate_batch
+from gripforce.plant.sampled import pack_linear
+from gripforce.sim.sample import controller_sample
+from gripforce.simulate import Scenario, pack_algorithms, protocol_arrays, simulate_batch
+
+
+@numba.njit(cache=True)
+def _sample(ep, es, eo, cp, cs, co, y, closed, u_open, yd, yd_dot, adapt, u_max):
+    return controller_sample(ep[0], es[0], eo[0], cp[0], cs[0], co[0], y, closed, u_open, yd, yd_dot, adapt, u_max)
 
 
 def _best(fn, repeat: int) -> float:
@@ -66,32 +74,33 @@ def python_control_loop(sc: Scenario, n_steps: int) -> float:
     """
     import control
 
-    packed = pack_cases([sc])
+    pk = pack_algorithms(sc)
+    pl = pack_linear(sc.gripper, sc.workpiece, sc.sample_period_s)
     pa = protocol_arrays(sc.protocol, sc.sample_period_s)
     Ts = sc.sample_period_s
-    plant = control.ss(packed.Ad[0], packed.Bd[0].reshape(4, 1), packed.C[0].reshape(1, 4), np.zeros((1, 1)),
+    plant = control.ss(pl["Ad"][0], pl["Bd"][0].reshape(4, 1), pl["C"][0].reshape(1, 4), np.zeros((1, 1)),
                        dt=Ts, inputs="u", outputs="y", name="plant")
-    ne, nc = packed.es0.shape[1], packed.cs0.shape[1]
-    ep, cp = packed.ep[0], packed.cp[0]
-    kinds = (packed.est_kind, packed.ctrl_kind)
+    # The controller side's state is its records (all float64 fields) laid end to end.
+    parts = [pk.es, pk.eo, pk.cs, pk.co]
+    sizes = [r.dtype.itemsize // 8 for r in parts]
+    bounds = np.cumsum([0, *sizes])
     u_max = sc.simulation.u_max_V
 
     def step(t: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
-        es = x[:ne].copy()
-        cs = x[ne:].copy()
+        recs = [np.ascontiguousarray(x[bounds[i]:bounds[i + 1]]).view(r.dtype) for i, r in enumerate(parts)]
         k = min(int(round(t / Ts)), pa.n - 1)
         closed = pa.mode[k] != 0
-        _, u = engine.controller_sample(kinds[0], ep, es, kinds[1], cp, cs, float(y[0]), closed, pa.u_open[k],
-                                        10.0, 0.0, pa.adapt[k] != 0, u_max)
-        return np.concatenate([es, cs]), u
+        _, u = _sample(pk.ep, recs[0], recs[1], pk.cp, recs[2], recs[3], float(y[0]), closed, pa.u_open[k], 10.0,
+                       0.0, pa.adapt[k] != 0, u_max)
+        return np.concatenate([r.view(np.float64) for r in recs]), u
 
     ctrl = control.NonlinearIOSystem(lambda t, x, y, p: step(t, x, y)[0],
                                      lambda t, x, y, p: np.array([step(t, x, y)[1]]),
-                                     states=ne + nc, inputs="y", outputs="u", dt=Ts, name="ctrl")
+                                     states=int(bounds[-1]), inputs="y", outputs="u", dt=Ts, name="ctrl")
     loop = control.interconnect([plant, ctrl], inputs=[], outputs=["y"], connections=[["plant.u", "ctrl.u"],
                                                                                      ["ctrl.y", "plant.y"]])
     T = np.arange(n_steps) * Ts
-    x0 = np.concatenate([np.zeros(4), packed.es0[0], packed.cs0[0]])
+    x0 = np.concatenate([np.zeros(4), *(r.view(np.float64) for r in parts)])
     t0 = time.perf_counter()
     control.input_output_response(loop, T, 0.0, X0=x0)
     return (time.perf_counter() - t0) / n_steps * 1e9

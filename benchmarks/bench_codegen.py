@@ -7,7 +7,7 @@ controller (or open-loop input), saturation, plant propagation.
 * C: ``gripforce_ctrl.c`` from ``gripforce codegen`` and a benchmark-local timing main, compiled with
   ``gcc -O2 -ffp-contract=off`` (the documented flags); ``gf_observe``/``gf_step`` per sample. It also
   reports the force phase alone (``gf_step`` + plant) and the single-precision build.
-* Python: ``gripforce.engine.run_case`` called directly (no trace, no metrics window), i.e. the numba loop
+* Python: ``gripforce.sim.engine.run_case`` called directly (no trace, no metrics window), i.e. the numba loop
   the simulator runs, after a warm-up call.
 
 Usage: ``python benchmarks/bench_codegen.py [--controller vss-ao] [--estimator physical] [--reps 30]``.
@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from gripforce import codegen
-from gripforce.sim import engine
 from gripforce.metrics import N_METRICS
-from gripforce.simulate import Scenario, pack_cases, protocol_arrays
+from gripforce.plant.sampled import pack_linear
+from gripforce.sim import engine
+from gripforce.simulate import Scenario, pack_batch, protocol_arrays
 
 MAIN = r"""#define _POSIX_C_SOURCE 199309L
 #include <math.h>
@@ -80,7 +81,7 @@ int main(void)
                 u = u_open[k];
                 gf_observe(&st, y, u);
             } else {
-                u = gf_step(&st, y, y0 + (10.0 - y0) * 1.0);
+                u = gf_step(&st, y, y0 + (10.0 - y0) * 1.0, 0.0);
             }
             for (i = 0; i < 4; i++) {
                 xn[i] = BD[i] * u + AD[i][0] * x[0] + AD[i][1] * x[1] + AD[i][2] * x[2] + AD[i][3] * x[3];
@@ -103,13 +104,13 @@ int main(void)
 def bench_c(sc: Scenario, precision: str, reps: int, work: Path) -> tuple[float, float]:
     d = work / precision
     codegen.write(sc, d, precision=precision)
-    packed = pack_cases([sc])
+    pl = pack_linear(sc.gripper, sc.workpiece, sc.sample_period_s)
     pa = protocol_arrays(sc.protocol, sc.sample_period_s)
     src = MAIN % {
         "n_id": pa.k_force, "n": pa.n, "ts": float(sc.sample_period_s), "reps": reps,
-        "ad": ", ".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in packed.Ad[0]),
-        "bd": ", ".join(repr(float(v)) for v in packed.Bd[0]),
-        "cy": ", ".join(repr(float(v)) for v in packed.C[0]),
+        "ad": ", ".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in pl["Ad"][0]),
+        "bd": ", ".join(repr(float(v)) for v in pl["Bd"][0]),
+        "cy": ", ".join(repr(float(v)) for v in pl["C"][0]),
     }
     (d / "bench_main.c").write_text(src)
     subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "bench_main.c", "gripforce_ctrl.c", "-o",
@@ -120,23 +121,16 @@ def bench_c(sc: Scenario, precision: str, reps: int, work: Path) -> tuple[float,
 
 def bench_python(sc: Scenario, reps: int) -> float:
     """ns per sample of the batch kernel's numba loop (``engine.run_case``) on one case."""
-    packed = pack_cases([sc])
     pa = protocol_arrays(sc.protocol, sc.sample_period_s)
+    # No metrics window (it starts after the last sample) and no saturation stop: the loop alone.
+    b0 = pack_batch([sc], pa)._replace(k_force=pa.n, sat_steps=10**9)
     trace = np.empty((1, engine.N_SIG))
     metrics = np.empty(N_METRICS)
-    est_out = np.empty(engine.N_EST_OUT)
-    tail = (pa.mode, pa.u_open, pa.shape, pa.shape_dot, pa.adapt, sc.protocol.force_N, 0.0, 0.0, 0, np.uint64(0),
-            sc.simulation.u_max_V, sc.sample_period_s, sc.simulation.force_limit_N, 10**9, pa.n, False, trace,
-            metrics, est_out)
-    def call(es: np.ndarray, cs: np.ndarray) -> tuple[int, int]:
-        return engine.run_case(packed.Ad[0], packed.Bd[0], packed.C[0], packed.est_kind, packed.ep[0], es,
-                               packed.ctrl_kind, packed.cp[0], cs, *tail)
 
     def once() -> float:
-        es = packed.es0[0].copy()
-        cs = packed.cs0[0].copy()
+        b = b0._replace(es=b0.es.copy(), eo=b0.eo.copy(), cs=b0.cs.copy(), co=b0.co.copy())
         t0 = time.perf_counter()
-        term, steps = call(es, cs)
+        term, steps = engine.run_case(b, 0, False, trace, metrics)
         dt = time.perf_counter() - t0
         assert steps == pa.n, (term, steps)
         return dt
@@ -163,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  C double  (gcc -O2)   {c_all:8.1f} ns/sample (whole protocol)   {c_force:8.1f} ns/sample "
           "(force phase: gf_step + plant)")
     print(f"  C float   (gcc -O2)   {f_all:8.1f} ns/sample (whole protocol)   {f_force:8.1f} ns/sample")
-    print(f"  Python (numba loop)   {py_all:8.1f} ns/sample (engine.run_case: the batch kernel's loop, whole protocol)")
+    print(f"  Python (numba loop)   {py_all:8.1f} ns/sample (sim.engine.run_case, whole protocol)")
     ratio = py_all / c_all
     print(f"  ratio Python / C      {ratio:8.2f}   (target <= 1.5: {'met' if ratio <= 1.5 else 'NOT met'})")
     return 0

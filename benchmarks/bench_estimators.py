@@ -1,7 +1,7 @@
 """Cost of one estimator ``update`` (paper, rls, physical) inside a compiled loop, against one plant ZOH step.
 
-Each estimator runs ``est_update`` + ``est_set_input`` (the code the simulator, the real-time runner and the
-C generator share) over a recorded identification experiment (spec §6 multisine, soft workpiece, exact ZOH
+Each estimator runs its registered ``update`` + ``set_input`` (the code the simulator, the real-time runner and
+the generated C share) over a recorded identification experiment (spec §6 multisine, soft workpiece, exact ZOH
 samples). The reference is one plant step ``x <- Ad x + Bd u`` (4x4 matvec plus the input), timed in the same
 run and in the same way. Figures are the best of several repetitions, in ns per sample.
 
@@ -17,28 +17,25 @@ import time
 import numba
 import numpy as np
 
-from gripforce.sim.engine import _borrow
-from gripforce.estimators import ESTIMATORS, build_estimator
-from gripforce.estimators._kernel import est_set_input, est_update
+from gripforce.estimators import build_estimator, names
 from gripforce.params import SOFT
 from gripforce.plant import Plant
+from gripforce.registry import estimator_input, estimator_update
 from gripforce.simulate import multisine
 
 
-@numba.njit(cache=False)  # a cache would not notice edits to the estimator kernel
-def estimator_loop(kind: int, ep: np.ndarray, es: np.ndarray, y: np.ndarray, u: np.ndarray) -> float:
-    # As in the simulator's loop: views without reference counting (two atomic operations per call otherwise)
-    ep = _borrow(ep)
-    es = _borrow(es)
+@numba.njit(cache=True)
+def estimator_loop(ep: np.ndarray, es: np.ndarray, eo: np.ndarray, y: np.ndarray, u: np.ndarray) -> float:
+    p, s, out = ep[0], es[0], eo[0]
     acc = 0.0
     for k in range(y.shape[0]):
-        est_update(kind, ep, es, y[k], True)
-        est_set_input(es, u[k])
-        acc += es[0]
+        estimator_update(p, s, out, y[k], True)
+        estimator_input(p, s, out, u[k])
+        acc += out.theta[0]
     return acc
 
 
-@numba.njit(cache=False)  # a cache would not notice edits to the estimator kernel
+@numba.njit(cache=True)
 def plant_loop(Ad: np.ndarray, Bd: np.ndarray, u: np.ndarray) -> float:
     x = np.zeros(4)
     xn = np.zeros(4)
@@ -82,16 +79,16 @@ def main() -> None:
         y[k] = C @ x
         x = Ad @ x + Bd * u[k]
     plant_loop(Ad, Bd, u[:10])  # compile
-    specs = {name: build_estimator(name, sample_period_s=Ts) for name in ESTIMATORS}
+    specs = {name: build_estimator(name, sample_period_s=Ts) for name in names() if name != "none"}
     for spec in specs.values():
-        estimator_loop(spec.kind, spec.params, spec.state0.copy(), y[:10], u[:10])  # compile
+        estimator_loop(spec.params, spec.state0.copy(), spec.output0.copy(), y[:10], u[:10])  # compile
     ns_plant = best_ns(lambda: plant_loop(Ad, Bd, u), n, args.repeat)
     print(f"gripforce estimator benchmark: {n} samples, best of {args.repeat}, numba {numba.__version__}, "
           f"{platform.processor() or platform.machine()}")
     print(f"  plant ZOH step (4x4 matvec + input)   {ns_plant:8.1f} ns/sample   ratio 1.00")
     for name, spec in specs.items():
-        ns = best_ns(lambda spec=spec: estimator_loop(spec.kind, spec.params, spec.state0.copy(), y, u), n,
-                     args.repeat)
+        ns = best_ns(lambda spec=spec: estimator_loop(spec.params, spec.state0.copy(), spec.output0.copy(), y, u),
+                     n, args.repeat)
         print(f"  estimator {name:9s} update            {ns:8.1f} ns/sample   ratio {ns / ns_plant:5.1f}")
 
 

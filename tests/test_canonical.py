@@ -217,3 +217,21 @@ def test_bad_tf_rejected(num, den):
             f(num, den)
     with pytest.raises(ParameterError):
         workpiece_from_tf(num, den, Gripper())
+
+
+def test_canonical_from_tf_runs_the_compiled_source_bit_for_bit():
+    """canonical_from_tf runs the closed form's compiled source as plain Python: the compiled call gives the same
+    bits (the estimators evaluate the compiled one inside their step)."""
+    import numpy as np
+
+    from gripforce.canonical import canonical_closed_form_at, canonical_from_tf
+
+    rng = np.random.default_rng(2)
+    for _ in range(500):
+        num = rng.normal(size=4) * 10.0 ** rng.uniform(-2, 6, size=4)
+        den = np.concatenate([[1.0], rng.uniform(1, 1e3, size=4) ** rng.uniform(1, 2.5, size=4)])
+        lam = np.sort(rng.uniform(1, 1e3, size=3))
+        a, b = canonical_from_tf(num, den, lam)
+        out = np.empty(8)
+        canonical_closed_form_at(num, 0, den, 0, lam, 0, out, 0, 4)
+        assert np.concatenate([a, b]).tobytes() == out.tobytes()

@@ -396,3 +396,25 @@ def test_discretize_rejects_bad_period(Ts):
     with pytest.raises(ParameterError) as info:
         Plant().discretize(Ts)
     assert "Ts" in str(info.value)
+
+
+def test_plain_and_compiled_expm_are_bit_identical():
+    """The first calls of expm run its compiled source as plain Python (no compilation for one simulation); the
+    results must be the compiled ones bit for bit, so that nothing depends on which path a call took."""
+    from gripforce.plant import expm as E
+
+    rng = np.random.default_rng(11)
+    mats = []
+    for _ in range(200):
+        g = Gripper(k_s=float(rng.uniform(2e4, 1e5)), b_s=float(rng.uniform(5, 50)))
+        w = Workpiece(k_w=float(np.exp(rng.uniform(np.log(100), np.log(1e4)))), b_w=float(rng.uniform(100, 1000)),
+                      m_w=float(rng.uniform(0.01, 1)))
+        p = Plant(gripper=g, workpiece=w)
+        for Ts in (1e-4, 1e-3):
+            big = np.zeros((5, 5))
+            big[:4, :4] = p.A * Ts
+            big[:4, 4] = p.B * Ts
+            mats.append(big)
+    mats += [rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-3, 1) for n in (1, 2, 3, 6, 8) for _ in range(20)]
+    for M in mats:
+        assert E._expm_plain(M.copy()).tobytes() == E._expm(M.copy()).tobytes()

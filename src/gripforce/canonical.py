@@ -111,10 +111,11 @@ def canonical_from_tf(
     """Canonical ``(a, b)`` of ``G = num/den`` by the closed form of spec §4.1."""
     n, d = _normalise_tf(num, den)
     lam = check_lambdas(lambdas)
-    a = np.empty(4)
-    b = np.empty(4)
-    canonical_closed_form(n, d, lam, a, b)
-    return a, b
+    out = np.empty(8)
+    # The compiled closed form's source run as plain Python: the same operations, bit for bit, without compiling
+    # it for a call made once per set-up.
+    canonical_closed_form_at.py_func(n, 0, d, 0, lam, 0, out, 0, 4)
+    return out[:4].copy(), out[4:].copy()
 
 
 def canonical_from_tf_solve(

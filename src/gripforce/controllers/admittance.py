@@ -33,7 +33,7 @@ PARAMS = record("controller:admittance", ("ka", 1), ("ku", 1))  # ka = B/(K_u b_
 STATE = record("controller:admittance/state", ("unused", 1))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def step(p, s, out, est, y: float, yd: float, yd_dot: float) -> float:
     """One sample; returns the unsaturated voltage [V]."""
     out.s = np.nan

@@ -68,7 +68,7 @@ STATE = record("controller:vss-ao-online/state",
                ("wff", 1))  # weight given to the feedforward at the previous step
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def step(p, s, out, est, y: float, yd: float, yd_dot: float) -> float:
     """One sample; returns the unsaturated voltage [V]."""
     c = p.c

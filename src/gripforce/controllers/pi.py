@@ -40,7 +40,7 @@ class PIConfig(ControllerConfig):
 PARAMS = record("controller:pi", ("kp", 1), ("ki", 1), ("ku", 1), ("ts", 1))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def step(p, s, out, est, y: float, yd: float, yd_dot: float) -> float:
     """One sample; returns the unsaturated voltage [V]."""
     e0 = yd - y

@@ -37,7 +37,7 @@ STATE = record("controller:sta/state",
                ("v", 1))  # the integral term [V]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def step(p, s, out, est, y: float, yd: float, yd_dot: float) -> float:
     """One sample; returns the unsaturated voltage [V]."""
     e0 = yd - y

@@ -40,7 +40,7 @@ STATE = record("controller:vss/state",
                ("integral", 1))  # integral of e0 [N*s]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def step(p, s, out, est, y: float, yd: float, yd_dot: float) -> float:
     """One sample; returns the unsaturated voltage [V]."""
     e0 = yd - y

@@ -51,7 +51,7 @@ PARAMS = record("controller:vss-ao", ("c", 1), ("psi1", 1), ("psi2", 1), ("psi3"
                 ("ts", 1))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def step(p, s, out, est, y: float, yd: float, yd_dot: float) -> float:
     """One sample; returns the unsaturated voltage [V]."""
     e0 = yd - y

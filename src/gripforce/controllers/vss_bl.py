@@ -30,7 +30,7 @@ class VSSBLConfig(VSSConfig):
 PARAMS = record("controller:vss-bl", ("c", 1), ("psi1", 1), ("psi5", 1), ("kf", 1), ("phi", 1), ("ts", 1))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def step(p, s, out, est, y: float, yd: float, yd_dot: float) -> float:
     """One sample; returns the unsaturated voltage [V]."""
     e0 = yd - y

@@ -25,13 +25,13 @@ PARAMS = record("estimator:none", ("unused", 1))
 STATE = record("estimator:none/state", ("unused", 1))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def update(p, s, out, y: float, adapt: bool) -> None:
     """Nothing to do: the output keeps its initial values."""
     return
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def set_input(p, s, out, u: float) -> None:
     """Nothing to record."""
     return

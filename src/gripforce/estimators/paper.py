@@ -43,7 +43,7 @@ PARAMS = record("estimator:paper", *bank.PARAM_FIELDS,
 STATE = record("estimator:paper/state", *bank.STATE_FIELDS)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def update(p, s, out, y: float, adapt: bool) -> None:
     """Take the force sample ``y`` [N]; adapt the estimate by the gradient law if ``adapt``."""
     bank.bank_advance(p, s, out, y)  # the gradient law needs no regression filter of its own

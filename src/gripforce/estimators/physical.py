@@ -138,7 +138,7 @@ def _regression(p, s, y: float, curv: float, adapt: bool) -> None:
         s.reg[r] = acc
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def update(p, s, out, y: float, adapt: bool) -> None:
     """Take the force sample ``y`` [N]; one least-squares step on ``(m_w, b_w, k_w)`` if ``adapt``."""
     curv = bank.bank_advance(p, s, out, y)

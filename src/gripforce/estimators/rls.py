@@ -43,7 +43,7 @@ STATE = record("estimator:rls/state", *bank.STATE_FIELDS,
                ("phi", 8), ("pphi", 8))  # scaled regressor, P phi (scratch)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def update(p, s, out, y: float, adapt: bool) -> None:
     """Take the force sample ``y`` [N]; one least-squares step if ``adapt``."""
     bank.bank_advance(p, s, out, y)

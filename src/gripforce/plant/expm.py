@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import types
 
 import numba
 import numpy as np
@@ -131,6 +132,23 @@ def _expm(M: np.ndarray) -> np.ndarray:
     return E
 
 
+_PLAIN_CALLS = 64
+"""The first calls in a process run :func:`_expm`'s source as plain Python (NumPy scalars and arrays): the same
+IEEE operations in the same order, so bit for bit the compiled result (tested), at about 0.2 ms a call. A
+single simulation then needs no compilation of expm; a sweep, which discretises thousands of plants, switches
+to the compiled code."""
+_calls = 0
+
+
+def _plain(fn: object) -> object:
+    """``fn``'s source as plain Python, calling its compiled helpers' sources as plain Python too."""
+    helpers = {name: f.py_func for name, f in globals().items() if hasattr(f, "py_func") and name != "_expm"}
+    return types.FunctionType(fn.py_func.__code__, {**globals(), **helpers})  # type: ignore[attr-defined]
+
+
+_expm_plain = _plain(_expm)
+
+
 def expm(M: np.ndarray) -> np.ndarray:
     """Matrix exponential of a small square matrix: [13/13] Pade approximant with scaling and squaring.
 
@@ -138,6 +156,7 @@ def expm(M: np.ndarray) -> np.ndarray:
     OpenBLAS, whose worker threads then wake and busy-wait on the cores the simulation kernels run on (a
     256-case batch run next to another thread's set-up took up to 1.9x as long).
     """
+    global _calls
     if np.iscomplexobj(M):
         raise ValueError("expm takes a real matrix")
     M = np.ascontiguousarray(M, dtype=np.float64)
@@ -145,7 +164,10 @@ def expm(M: np.ndarray) -> np.ndarray:
         raise ValueError(f"expm needs a square matrix, got shape {M.shape}")
     if not np.all(np.isfinite(M)):
         raise ValueError("expm needs a finite matrix")
-    E = _expm(M)
+    _calls += 1
+    plain = _calls <= _PLAIN_CALLS and not _expm.signatures
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is detected below, as in the compiled code
+        E = _expm_plain(M) if plain else _expm(M)
     if not np.all(np.isfinite(E)):
         raise ValueError(f"expm failed for this matrix (1-norm {np.abs(M).sum(axis=0).max():.3g}): its powers or "
                          "its exponential overflow double precision")

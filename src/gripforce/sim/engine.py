@@ -298,5 +298,10 @@ def run_batch_serial(b: Any, out: Any) -> None:
     (and a single case needs no thread pool, whose start costs more than the case)."""
     trace, metrics, termination, steps = out.trace, out.metrics, out.termination, out.steps
     dummy = np.zeros((1, trace.shape[2]))
+    n_tr = trace.shape[0]
     for i in range(b.plant.shape[0]):
-        _one_case(b, i, trace, metrics, termination, steps, dummy)
+        # _one_case written out: one compiled function fewer for a single simulation's cold start.
+        tr = trace[i] if i < n_tr else dummy
+        t, kk = run_case(b, i, i < n_tr, tr, metrics[i])
+        termination[i] = t
+        steps[i] = kk
