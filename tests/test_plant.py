@@ -401,7 +401,9 @@ def test_discretize_rejects_bad_period(Ts):
 def test_plain_and_compiled_expm_are_bit_identical():
     """The first calls of expm run its compiled source as plain Python (no compilation for one simulation); the
     results must be the compiled ones bit for bit, so that nothing depends on which path a call took."""
-    from gripforce.plant import expm as E
+    import importlib
+
+    E = importlib.import_module("gripforce.plant.expm")  # the module (the package re-exports the function)
 
     rng = np.random.default_rng(11)
     mats = []
