@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gripforce.errors import ParameterError
+from gripforce.spectral import hf_rms_czt, hf_uses_fft
 
 __all__ = [
     "METRIC_NAMES",
@@ -209,9 +210,15 @@ def _low_part(re_l: np.ndarray, im_l: np.ndarray, j: int, n: int, cos_t: np.ndar
     return s
 
 
+# Paths of _hf_rms: the documented choice, or one forced (for tests and benchmarks).
+HF_AUTO = 0
+HF_EXACT = 1
+HF_CZT = 2
+
+
 @numba.njit(cache=True)
 def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
-    """RMS of the part of ``x`` above ``cutoff_Hz``, defined through its DFT, computed without an FFT.
+    """RMS of the part of ``x`` above ``cutoff_Hz``, defined through its DFT, in ``O(n log n)``.
 
     With ``X = numpy.fft.rfft(x)`` and ``f_k = k / (n Ts)`` (as ``numpy.fft.rfftfreq``), by Parseval
 
@@ -220,11 +227,19 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
     ``w_k = 1`` for ``k = 0`` and for the Nyquist bin ``k = n/2`` (even ``n``), ``w_k = 2`` otherwise
     (two-sided count). This is the RMS of ``ifft`` of ``X`` with all bins ``|f| <= cutoff_Hz`` zeroed.
 
-    Computed exactly (up to rounding) in ``O(n * min(n_low, n_high))`` with ``n_low`` / ``n_high`` the
-    number of one-sided bins at or below / above the cutoff: if there are fewer high bins, their DFT sums
-    are accumulated directly; otherwise the DC-plus-low-bin part is reconstructed in the time domain from
-    its DFT sums and the RMS of the residual ``x - x_low`` is returned (equal by orthogonality, and free of
-    the cancellation of "total minus low" energy).
+    ``n_low`` / ``n_high`` are the numbers of one-sided bins ``1 .. n // 2`` at or below / above the cutoff.
+    If there are fewer high bins, their DFT sums are accumulated; otherwise the DC-plus-low-bin part is
+    reconstructed in the time domain and the RMS of the residual ``x - x_low`` is returned (equal by
+    orthogonality, and free of the cancellation of "total minus low" energy). Two paths compute this:
+
+    - exact: the DFT sums directly, ``O(n * min(n_low, n_high))``, while
+      :func:`gripforce.spectral.hf_uses_fft` is false, i.e. ``min(n_low, n_high)`` is at most
+      ``max(32, 3 log2(n))``. This covers every force phase of up to 2 s at the spec's 50 Hz, at
+      any ``Ts``, and gives the same bits as before the chirp-z path existed.
+    - chirp-z: :func:`gripforce.spectral.hf_rms_czt`, ``O(n log n)`` time and at most ``9 n`` doubles
+      (``2.3 n .. 4.6 n`` at 50 Hz and 10 kHz). It agrees with the exact path to
+      ``1e-12 * max(result, 1e-3 * rms(x - mean(x)))``: both have rounding errors of a few ``eps`` times
+      ``rms(x - mean(x))`` (details in :mod:`gripforce.spectral`).
 
     Parameters
     ----------
@@ -241,6 +256,12 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
         The RMS, in the unit of ``x``; ``0.0`` if no bin lies above the cutoff; NaN for empty or non-finite
         ``x``, or invalid ``Ts`` / ``cutoff_Hz``.
     """
+    return _hf_rms(x, Ts, cutoff_Hz, HF_AUTO)
+
+
+@numba.njit(cache=True)
+def _hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float, path: int) -> float:
+    # hf_rms, on the path HF_AUTO (the documented choice), HF_EXACT or HF_CZT (forced; HF_CZT needs n >= 2).
     n = x.size
     if n == 0 or not (Ts > 0.0 and math.isfinite(Ts)) or not (cutoff_Hz >= 0.0):
         return np.nan
@@ -259,6 +280,8 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
     for j in range(n):
         mean += x[j]
     mean /= n
+    if path == HF_CZT or (path == HF_AUTO and hf_uses_fft(n, klow, nhigh)):
+        return hf_rms_czt(x, mean, klow, nhigh)
 
     # Twiddle table by rotation, re-anchored on exact values every 64 entries: 3 % of the trigonometric
     # calls, and a rounding error of about 64 eps.
