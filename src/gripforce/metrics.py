@@ -210,7 +210,7 @@ def _low_part(re_l: np.ndarray, im_l: np.ndarray, j: int, n: int, cos_t: np.ndar
     return s
 
 
-# Paths of _hf_rms: the documented choice, or one forced (for tests and benchmarks).
+# Paths of _hf_rms: the documented choice (hf_rms), or one forced (tests, benchmarks).
 HF_AUTO = 0
 HF_EXACT = 1
 HF_CZT = 2
@@ -236,10 +236,10 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
       :func:`gripforce.spectral.hf_uses_fft` is false, i.e. ``min(n_low, n_high)`` is at most
       ``max(32, 3 log2(n))``. This covers every force phase of up to 2 s at the spec's 50 Hz, at
       any ``Ts``, and gives the same bits as before the chirp-z path existed.
-    - chirp-z: :func:`gripforce.spectral.hf_rms_czt`, ``O(n log n)`` time and at most ``9 n`` doubles
-      (``2.3 n .. 4.6 n`` at 50 Hz and 10 kHz). It agrees with the exact path to
-      ``1e-12 * max(result, 1e-3 * rms(x - mean(x)))``: both have rounding errors of a few ``eps`` times
-      ``rms(x - mean(x))`` (details in :mod:`gripforce.spectral`).
+    - chirp-z: :func:`gripforce.spectral.hf_rms_czt`, ``O(n log n)`` time and ``2.3 n .. 4.6 n`` doubles
+      at 50 Hz and 10 kHz (at most ``9.5 n``). It agrees with the exact path to
+      ``1e-12 * max(result, 1e-2 * rms(x - mean(x)))``: both have rounding errors of a small multiple of
+      ``eps * rms(x - mean(x))`` (details in :mod:`gripforce.spectral`).
 
     Parameters
     ----------
@@ -261,7 +261,7 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
 
 @numba.njit(cache=True)
 def _hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float, path: int) -> float:
-    # hf_rms, on the path HF_AUTO (the documented choice), HF_EXACT or HF_CZT (forced; HF_CZT needs n >= 2).
+    # hf_rms on the path HF_AUTO (the documented choice), HF_EXACT or HF_CZT (forced, for tests and benchmarks).
     n = x.size
     if n == 0 or not (Ts > 0.0 and math.isfinite(Ts)) or not (cutoff_Hz >= 0.0):
         return np.nan

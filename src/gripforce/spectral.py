@@ -25,17 +25,31 @@ Method of :func:`hf_rms_czt`
 
 Accuracy
     Twiddles and chirps come from two-level tables of directly evaluated roots (``W^m = hi[m >> s] lo[m & S-1]``:
-    2-3 ulp, no recurrence), the FFT is the textbook radix-2, so every DFT bin has an absolute error of
-    about ``eps log2(L)`` times ``||d||_2``, and the result an absolute error of about ``eps log2(L)`` times
-    ``rms(d)``. Both paths have errors of this normwise form, so their difference is bounded relative to
-    ``rms(d)``, not to the result: ``|hf_czt - hf_exact| <= 1e-12 * max(hf_exact, 1e-3 * rms(d))``, i.e.
-    1e-12 relative whenever at least a thousandth of the AC RMS lies above the cutoff (see
-    ``tests/test_spectral.py``, which measures it on 1,000 traces).
+    2-3 ulp, no recurrence) and the FFT is the textbook radix-2, so every DFT bin has an absolute error of
+    about ``eps log2(L)`` times ``||d||_2`` and the result one of about ``eps log2(L)`` times ``rms(d)``
+    (energies are summed in blocks, so the final sum adds ``~(4096 + n / 4096) eps`` relative, not ``n eps``).
+    The exact path's errors have the same normwise form, with a running sum over ``n`` terms: ``~sqrt(n) eps``
+    in practice. So the two paths differ by a small multiple of ``eps * rms(d)``, which is a bound relative to
+    the result only where the result is not tiny against ``rms(d)``. Documented, and tested on 1,000 traces
+    (``tests/test_spectral.py``)::
+
+        |hf_czt - hf_exact| <= 1e-12 * max(hf_exact, 1e-2 * rms(d))
+
+    i.e. 1e-12 relative whenever at least 1 % of the AC RMS lies above the cutoff, else ``1e-14 rms(d)``
+    absolute. Measured: at most ``4e-14`` of that scale (n <= 2e4), ``5e-15`` relative at n = 9e5; against
+    numpy.fft.rfft the chirp-z path is the closer of the two at large n (``3e-16`` against ``3e-14`` at 1e6).
+
+    Both paths share one rounding effect: ``mean`` is a running sum, off by ``delta ~ sqrt(n) eps |mean|``.
+    The high-bin form drops ``delta`` with the DC bin; the residual form keeps it, and returns
+    ``sqrt(hf^2 + delta^2)``. That moves the result by more than 1e-12 relative only where ``|mean|`` exceeds
+    about ``1e-6 / (sqrt(n) eps)`` times it (6e7 at n = 1e4, 6e6 at n = 1e6; the engine's u: about 1e3).
+    Removing it would change the exact path's bits, so it is kept, and tested, as it is.
 
 Memory
-    Two complex arrays of ``L`` and a quarter-wave twiddle table: ``4.5 L`` doubles, plus ``2 n_low`` on the
-    low path. With ``L < 2 (ceil(n/2) + K - 1)`` that is at most ``2.3 n .. 4.6 n`` doubles for the spec's
-    50 Hz cutoff at 10 kHz, and at most ``9 n`` when the cutoff sits at half the Nyquist frequency.
+    Two complex arrays of ``L`` and a quarter-wave twiddle table, ``4.5 L`` doubles, plus ``2 n_low`` on the
+    low path; ``L < 2 (ceil(n/2) + K - 1)``. That is ``2.3 n .. 4.6 n`` doubles for the spec's 50 Hz at 10 kHz
+    (measured: 2.3, 3.8 and 3.0 at n = 1e6, 1e7, 1e8), and at most about ``9.5 n`` with the cutoff at half
+    the Nyquist frequency.
 """
 
 from __future__ import annotations
@@ -67,7 +81,7 @@ HF_FFT_MIN_BINS = 32
 # block stays in cache for all its stages; the arithmetic, and so the result, is the same as stage by stage.
 _BLOCK = 1 << 13
 # Energies are summed in blocks of this many terms, then the block sums: a rounding error of about
-# (_SUM_BLOCK + n / _SUM_BLOCK) eps instead of n eps for one running sum (1e-12 at n = 1e8, not 2e-8).
+# (_SUM_BLOCK + n / _SUM_BLOCK) eps instead of n eps for one running sum (worst case 6e-12 at n = 1e8, not 2e-8).
 _SUM_BLOCK = 4096
 
 
@@ -89,7 +103,8 @@ def hf_uses_fft(n: int, n_low: int, n_high: int) -> bool:
         the exact path's work ``n m`` exceeds ``max(32 n, 3 n log2 n)``.
     """
     m = min(n_low, n_high)
-    # The comparison is exact except for n a power of two (log2 exact there): m is an integer, 3 log2(n) is not.
+    # A one-ulp difference of log2 between libms cannot flip this: 3 log2(n) is an exact integer for n a power of
+    # two (where log2 is exact) and otherwise not an integer, so never within an ulp of the integer m in practice.
     return m > HF_FFT_MIN_BINS and m > HF_FFT_BINS_PER_LOG2 * math.log2(n)
 
 
@@ -99,7 +114,7 @@ def hf_uses_fft(n: int, n_low: int, n_high: int) -> bool:
 @numba.njit(cache=True)
 def _root_tables(N: int) -> tuple[np.ndarray, np.ndarray, int]:
     # W_N^m = hi[m >> s] * lo[m & (2^s - 1)] for 0 <= m < N, 4^s >= N: 2 sqrt(N) direct evaluations. Angles are
-    # reduced to [-pi, pi] first (m - N for m > N/2), where cos and sin are correctly rounded in practice.
+    # reduced to [-pi, pi] first (m - N for m > N/2), where libm's cos and sin are good to an ulp.
     s = 0
     while (1 << (2 * s)) < N:
         s += 1
