@@ -18,6 +18,7 @@ from gripforce.simulate import Protocol, Scenario, simulate
 from gripforce.spectral import (
     HF_FFT_BINS_PER_LOG2,
     HF_FFT_MIN_BINS,
+    _sqmod,
     fft_dif_inplace,
     hf_uses_fft,
     ifft_dit_inplace,
@@ -94,6 +95,15 @@ def test_fft_kernels_vs_numpy_fft(L):
     assert np.linalg.norm(A / L - a) < 4.0 * math.log2(L) * EPS * np.linalg.norm(a)
 
 
+def test_chirp_exponent_vs_python_integers():
+    # l^2 mod n, including the double-and-add branch for n beyond 3e9 (where a plain int64 square overflows);
+    # reference: Python's arbitrary-precision integers.
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 7, 3000, 2**31 - 1, 3037000499, 3037000500, 2**40 + 15, 2**61 - 1):
+        for l in [0, 1, -1, n - 1, -(n - 1), n, 3 * n + 5, *(int(v) for v in rng.integers(-(2**62), 2**62, 20))]:
+            assert _sqmod(l, n) == (l * l) % n, (l, n)
+
+
 # ----------------------------------------------------------------------------------------------------------
 # the work threshold
 # ----------------------------------------------------------------------------------------------------------
@@ -150,18 +160,19 @@ def test_dispatch_around_the_threshold():
 # ----------------------------------------------------------------------------------------------------------
 # chirp-z vs exact vs numpy.fft.rfft on 1,000 traces
 # ----------------------------------------------------------------------------------------------------------
-def _primes(lo: int, hi: int) -> np.ndarray:
+def _primes(hi: int) -> np.ndarray:
+    """The primes below ``hi`` (sieve of Eratosthenes)."""
     sieve = np.ones(hi, dtype=bool)
     sieve[:2] = False
     for p in range(2, int(hi**0.5) + 1):
         if sieve[p]:
             sieve[p * p :: p] = False
-    return np.nonzero(sieve)[0][lo:]
+    return np.nonzero(sieve)[0]
 
 
 def _lengths(rng: np.random.Generator) -> list[int]:
     flip = _flip_length()
-    primes = _primes(0, 20000)
+    primes = _primes(20000)
     out = [int(n) for n in rng.integers(flip - 100, flip + 100, 200)]  # at and around the threshold
     out += [int(p) for p in rng.choice(primes[primes > 2], 200)]  # primes 3 .. 19997
     out += [2**k + d for k in range(1, 15) for d in (-1, 0, 1) if 2**k + d >= 2] * 3  # powers of two and +-1
@@ -211,7 +222,7 @@ def test_czt_matches_exact_and_rfft_on_1000_traces():
         if abs(n - flip) <= 100:
             Ts, fc = TS, 50.0  # the spec's metric: the documented path flips inside this range
         else:
-            # A random cutoff: on a bin (that bin is then not above it), between bins, at 0 or above Nyquist.
+            # A random cutoff: on a bin (that bin then does not count), between bins, or above Nyquist (result 0).
             Ts = TS
             df = 1.0 / (n * Ts)
             k = rng.uniform(0.0, n // 2 + 1)
