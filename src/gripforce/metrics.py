@@ -260,13 +260,13 @@ def hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
 
 
 @numba.njit(cache=True)
-def _hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float, path: int) -> float:
-    # hf_rms on the path HF_AUTO (the documented choice), HF_EXACT or HF_CZT (forced, for tests and benchmarks).
+def _hf_setup(x: np.ndarray, Ts: float, cutoff_Hz: float) -> tuple[float, int, int, float]:
+    # (early result or -1 to go on, n_low, n_high, mean) of the hf RMS of x.
     n = x.size
     if n == 0 or not (Ts > 0.0 and math.isfinite(Ts)) or not (cutoff_Hz >= 0.0):
-        return np.nan
+        return np.nan, 0, 0, 0.0
     if not _all_finite(x):
-        return np.nan
+        return np.nan, 0, 0, 0.0
     kmax = n // 2
     df = 1.0 / (n * Ts)  # same expression as numpy.fft.rfftfreq: f_k = k * (1 / (n * d))
     klow = 0
@@ -274,15 +274,39 @@ def _hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float, path: int) -> float:
         klow += 1
     nhigh = kmax - klow
     if nhigh == 0:
-        return 0.0
-
+        return 0.0, klow, nhigh, 0.0
     mean = 0.0
     for j in range(n):
         mean += x[j]
     mean /= n
-    if path == HF_CZT or (path == HF_AUTO and hf_uses_fft(n, klow, nhigh)):
-        return hf_rms_czt(x, mean, klow, nhigh)
+    return -1.0, klow, nhigh, mean
 
+
+@numba.njit(cache=True)
+def _hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float, path: int) -> float:
+    # hf_rms on the path HF_AUTO (the documented choice), HF_EXACT or HF_CZT (forced, for tests and benchmarks).
+    early, klow, nhigh, mean = _hf_setup(x, Ts, cutoff_Hz)
+    if early >= 0.0 or math.isnan(early):
+        return early
+    if path == HF_CZT or (path == HF_AUTO and hf_uses_fft(x.size, klow, nhigh)):
+        return hf_rms_czt(x, mean, klow, nhigh)
+    return _hf_exact(x, klow, nhigh, mean)
+
+
+@numba.njit(cache=True)
+def hf_rms_exact(x: np.ndarray, Ts: float, cutoff_Hz: float) -> float:
+    """:func:`hf_rms` by the exact DFT sums only (``O(n * min(n_low, n_high))``; it compiles without the chirp-z
+    code, so that the engine compiles the latter only for windows that need it)."""
+    early, klow, nhigh, mean = _hf_setup(x, Ts, cutoff_Hz)
+    if early >= 0.0 or math.isnan(early):
+        return early
+    return _hf_exact(x, klow, nhigh, mean)
+
+
+@numba.njit(cache=True)
+def _hf_exact(x: np.ndarray, klow: int, nhigh: int, mean: float) -> float:
+    # The exact path of hf_rms: DFT sums of the high bins, or the residual of the reconstructed low-pass part.
+    n = x.size
     # Twiddle table by rotation, re-anchored on exact values every 64 entries: 3 % of the trigonometric
     # calls, and a rounding error of about 64 eps.
     cos_t = np.empty(n)
@@ -355,6 +379,35 @@ def _hf_rms(x: np.ndarray, Ts: float, cutoff_Hz: float, path: int) -> float:
 # core
 # ----------------------------------------------------------------------------------------------------------
 @numba.njit(cache=True)
+def _y_metrics(y: np.ndarray, y_ref_final: float, y_start: float, Ts: float, steady_fraction: float,
+               settling_threshold: float, out: np.ndarray) -> None:
+    # The force metrics (step response, steady error, ripple) into out[0:5].
+    ny = y.size
+    ky = steady_window_start(ny, steady_fraction)
+    if ky >= 0 and _all_finite(y):
+        dinf = y_ref_final - y_start
+        if math.isfinite(dinf) and dinf != 0.0:
+            out[0] = _overshoot_pct(y, y_start, dinf)
+            out[1] = _rise_time(y, y_start, dinf, Ts)
+            if settling_threshold > 0.0:
+                out[2] = _settling_time(y, y_start, dinf, Ts, settling_threshold)
+        ns = ny - ky
+        if math.isfinite(y_ref_final):
+            s = 0.0
+            for k in range(ky, ny):
+                s += y_ref_final - y[k]
+            out[3] = s / ns
+        ymin = y[ky]
+        ymax = y[ky]
+        for k in range(ky + 1, ny):
+            if y[k] < ymin:
+                ymin = y[k]
+            if y[k] > ymax:
+                ymax = y[k]
+        out[4] = ymax - ymin
+
+
+@numba.njit(cache=True)
 def force_metrics_into(
     y: np.ndarray,
     u: np.ndarray,
@@ -401,58 +454,76 @@ def force_metrics_into(
     if not (Ts > 0.0 and math.isfinite(Ts)):
         return
 
-    ny = y.size
-    ky = steady_window_start(ny, steady_fraction)
-    if ky >= 0 and _all_finite(y):
-        dinf = y_ref_final - y_start
-        if math.isfinite(dinf) and dinf != 0.0:
-            out[0] = _overshoot_pct(y, y_start, dinf)
-            out[1] = _rise_time(y, y_start, dinf, Ts)
-            if settling_threshold > 0.0:
-                out[2] = _settling_time(y, y_start, dinf, Ts, settling_threshold)
-        ns = ny - ky
-        if math.isfinite(y_ref_final):
-            s = 0.0
-            for k in range(ky, ny):
-                s += y_ref_final - y[k]
-            out[3] = s / ns
-        ymin = y[ky]
-        ymax = y[ky]
-        for k in range(ky + 1, ny):
-            if y[k] < ymin:
-                ymin = y[k]
-            if y[k] > ymax:
-                ymax = y[k]
-        out[4] = ymax - ymin
+    _y_metrics(y, y_ref_final, y_start, Ts, steady_fraction, settling_threshold, out)
 
     nu = u.size
     ku = steady_window_start(nu, steady_fraction)
     if ku >= 0 and _all_finite(u):
         duration = (nu - ku) * Ts
         out[5] = hf_rms(u[ku:], Ts, hf_cutoff_Hz)
-        tv = 0.0
-        reversals = 0
-        last = 0  # sign of the last non-zero du; 0 = none yet
-        for k in range(ku, nu - 1):
-            d = u[k + 1] - u[k]
-            tv += abs(d)
-            if d > 0.0:
-                sgn = 1
-            elif d < 0.0:
-                sgn = -1
-            else:
-                continue
-            if last != 0 and sgn != last:
-                reversals += 1
-            last = sgn
-        out[6] = tv / duration
-        out[7] = reversals / duration
-        umax = 0.0
-        for k in range(nu):
-            a = abs(u[k])
-            if a > umax:
-                umax = a
-        out[8] = umax
+        _u_metrics(u, ku, duration, out)
+
+
+@numba.njit(cache=True)
+def force_metrics_exact_into(y: np.ndarray, u: np.ndarray, y_ref_final: float, y_start: float, Ts: float,
+                             steady_fraction: float, hf_cutoff_Hz: float, settling_threshold: float,
+                             out: np.ndarray) -> None:
+    """:func:`force_metrics_into` with :func:`hf_rms_exact`: for windows whose hf RMS takes the exact path (see
+    :func:`hf_window_needs_fft`); it compiles without the chirp-z code."""
+    if out.size != N_METRICS:
+        raise ValueError("out must have length 9")
+    for i in range(N_METRICS):
+        out[i] = np.nan
+    if not (Ts > 0.0 and math.isfinite(Ts)):
+        return
+    _y_metrics(y, y_ref_final, y_start, Ts, steady_fraction, settling_threshold, out)
+    nu = u.size
+    ku = steady_window_start(nu, steady_fraction)
+    if ku >= 0 and _all_finite(u):
+        out[5] = hf_rms_exact(u[ku:], Ts, hf_cutoff_Hz)
+        _u_metrics(u, ku, (nu - ku) * Ts, out)
+
+
+@numba.njit(cache=True)
+def _u_metrics(u: np.ndarray, ku: int, duration: float, out: np.ndarray) -> None:
+    # Total variation, reversals (steady window) and the largest |u| (whole window) into out[6:9].
+    nu = u.size
+    tv = 0.0
+    reversals = 0
+    last = 0  # sign of the last non-zero du; 0 = none yet
+    for k in range(ku, nu - 1):
+        d = u[k + 1] - u[k]
+        tv += abs(d)
+        if d > 0.0:
+            sgn = 1
+        elif d < 0.0:
+            sgn = -1
+        else:
+            continue
+        if last != 0 and sgn != last:
+            reversals += 1
+        last = sgn
+    out[6] = tv / duration
+    out[7] = reversals / duration
+    umax = 0.0
+    for k in range(nu):
+        a = abs(u[k])
+        if a > umax:
+            umax = a
+    out[8] = umax
+
+
+def hf_window_needs_fft(n: int, Ts: float, steady_fraction: float, cutoff_Hz: float) -> bool:
+    """Whether the hf RMS of the steady window of an ``n``-sample force window takes the chirp-z path."""
+    if n <= 0:
+        return False
+    ns = n - steady_window_start.py_func(n, steady_fraction)
+    kmax = ns // 2
+    df = 1.0 / (ns * Ts)
+    klow = 0
+    while klow < kmax and (klow + 1) * df <= cutoff_Hz:
+        klow += 1
+    return bool(hf_uses_fft.py_func(ns, klow, kmax - klow))
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -12,9 +12,11 @@ from gripforce import registry
 from gripforce.errors import ConfigError
 from gripforce.estimators import build_estimator
 from gripforce.estimators.base import OUTPUT as EST_OUTPUT
+from gripforce.layout import new_record
+from gripforce.metrics import hf_window_needs_fft
 from gripforce.plant.sampled import pack_linear
 from gripforce.scenario.types import Scenario
-from gripforce.sim.engine import Batch
+from gripforce.sim.engine import METRIC_OPTIONS, WINDOW_EXACT, WINDOW_FFT, Batch
 from gripforce.sim.protocol import ProtocolArrays
 
 __all__ = ["Packed", "pack_algorithms", "pack_batch"]
@@ -93,4 +95,6 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
         seed=int(first.sensor.seed if seed is None else seed), Ts=float(Ts),
         force_limit=float(first.simulation.force_limit_N),
         sat_steps=max(1, int(round(first.simulation.saturation_limit_s / Ts))), k_force=int(pa.k_force),
+        window=new_record(WINDOW_FFT if hf_window_needs_fft(pa.n - pa.k_force, Ts, METRIC_OPTIONS[0],
+                                                            METRIC_OPTIONS[1]) else WINDOW_EXACT),
     )

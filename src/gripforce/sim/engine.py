@@ -20,7 +20,8 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic, overload
 
-from gripforce.metrics import N_METRICS, force_metrics_into
+from gripforce.layout import record
+from gripforce.metrics import N_METRICS, force_metrics_exact_into, force_metrics_into
 from gripforce.plant.sampled import force, zoh_step
 from gripforce.sim.noise import case_seed, next_normal
 from gripforce.sim.sample import controller_sample
@@ -61,6 +62,27 @@ N_SIG = len(TRACE_SIGNALS)
 METRIC_OPTIONS = (0.3, 50.0, 0.02)  # steady fraction, HF cutoff [Hz], settling band (spec §7)
 
 
+# The metrics of a batch's force window, chosen by type when the kernel compiles: the exact hf RMS alone (every
+# window up to a few seconds), or with its chirp-z path for long windows (compiled only when a batch needs it).
+WINDOW_EXACT = record("metrics-window:exact", ("unused", 1))
+WINDOW_FFT = record("metrics-window:fft", ("unused", 1))
+
+
+def window_metrics(mode, y, u, y_ref_final, y_start, Ts, steady_fraction, hf_cutoff_Hz, settling_threshold, out):
+    """The force-window metrics into ``out`` (plain Python: the chirp-z capable version)."""
+    force_metrics_into(y, u, y_ref_final, y_start, Ts, steady_fraction, hf_cutoff_Hz, settling_threshold, out)
+
+
+@overload(window_metrics)
+def _window_metrics(mode, y, u, y_ref_final, y_start, Ts, steady_fraction, hf_cutoff_Hz, settling_threshold, out):
+    fn = force_metrics_exact_into if mode == numba.from_dtype(WINDOW_EXACT) else force_metrics_into
+
+    def impl(mode, y, u, y_ref_final, y_start, Ts, steady_fraction, hf_cutoff_Hz, settling_threshold, out):
+        fn(y, u, y_ref_final, y_start, Ts, steady_fraction, hf_cutoff_Hz, settling_threshold, out)
+
+    return impl
+
+
 class Batch(NamedTuple):
     """Everything a batch of cases needs, packed (see :func:`gripforce.sim.case.pack_batch`).
 
@@ -91,6 +113,7 @@ class Batch(NamedTuple):
     force_limit: float  # a case ends as force_limit above this true force [N]
     sat_steps: int  # a case ends as saturated after this many samples at the limit
     k_force: int  # first sample of the force phase (metrics window)
+    window: np.ndarray  # (1,) WINDOW_EXACT or WINDOW_FFT record: which metrics code the kernel compiles
 
 
 class Outputs(NamedTuple):
@@ -264,8 +287,8 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     if term == COMPLETED and n_m > 0:
         # The metrics refer to where the reference ends: the step level, or for a trapezoid the start force.
         ref_final = force_N if shape[n - 1] == 1.0 else y_start + (force_N - y_start) * shape[n - 1]
-        force_metrics_into(y_win[:n_m], u_win[:n_m], ref_final, y_win[0], Ts, METRIC_OPTIONS[0],
-                           METRIC_OPTIONS[1], METRIC_OPTIONS[2], metrics_out)
+        window_metrics(b.window[0], y_win[:n_m], u_win[:n_m], ref_final, y_win[0], Ts, METRIC_OPTIONS[0],
+                       METRIC_OPTIONS[1], METRIC_OPTIONS[2], metrics_out)
     else:
         for j in range(metrics_out.shape[0]):
             metrics_out[j] = math.nan
