@@ -175,7 +175,7 @@ def scenario_from_args(args: argparse.Namespace, **protocol_changes: Any) -> Any
 
 # ------------------------------------------------------------------------------------------- parser
 # Each further command lives in its own module with a ``register(subparsers)`` function.
-_COMMAND_MODULES: tuple[str, ...] = ("gripforce.cli_simulate", "gripforce.cli_sweep", "gripforce.cli_identify", "gripforce.cli_codegen")  # noqa: E501
+_COMMAND_MODULES: tuple[str, ...] = ("gripforce.cli_simulate", "gripforce.cli_sweep", "gripforce.cli_identify", "gripforce.cli_codegen", "gripforce.cli_calibrate")  # noqa: E501
 
 
 def build_parser() -> argparse.ArgumentParser:
