@@ -26,7 +26,8 @@ TS = 1e-4
 DURATION = 2.0
 NOISE_N = 0.01
 ENCODER_NOISE_M = 1e-6
-REFERENCES = (Workpiece(k_w=2000.0, b_w=200.0, m_w=0.2), HARD, Workpiece(k_w=1e4, b_w=100.0, m_w=0.5))
+# Reference objects as docs/calibration.md recommends (heavy or lightly damped; see the study there).
+REFERENCES = (Workpiece(k_w=2000.0, b_w=50.0, m_w=0.5), HARD, Workpiece(k_w=1e4, b_w=100.0, m_w=0.5))
 U_CONTACT = calibration_excitation(TS, DURATION)[0]
 U_FREE = calibration_excitation(TS, DURATION, experiment="free")[0]
 

@@ -278,3 +278,27 @@ def test_usage_errors_exit_2(argv, words, capsys, tmp_path, monkeypatch):
     err = capsys.readouterr().err
     for w in words:
         assert w in err
+
+
+def test_calibration_takes_the_callers_amplifier_limit():
+    from gripforce.calibrate import CalibrationProblem
+
+    cols = good_columns()
+    log = Log(**{**cols, "u_V": 30.0 * cols["u_V"] / np.max(cols["u_V"])})  # a 48 V amplifier, up to 30 V
+    with pytest.raises(ConfigError, match="column u_V"):
+        CalibrationProblem([log], reference=HARD)  # the default limit is 24 V
+    assert CalibrationProblem([log], reference=HARD, u_max_V=48.0).names == ("M", "B", "K_u", "k_s", "b_s")
+
+
+def test_settling_onto_the_largest_force_is_not_clipping():
+    """A noise-free first-order approach reaches its final value exactly (in floating point) and stays there."""
+    n = 6000
+    y = 18.0 - 18.0 * 0.99 ** np.arange(n)  # 18.0 exactly once 0.99^k is below half an ulp of 18
+    assert np.sum(y == y.max()) >= 10  # a flat top at the maximum
+    check_saturation(Log.from_samples(u_V=np.full(n, 1.0), force_N=y, sample_period_s=TS))
+    noisy = y + 0.01 * np.random.default_rng(0).standard_normal(n)
+    with pytest.raises(ConfigError, match="clipped"):
+        check_saturation(Log.from_samples(u_V=np.full(n, 1.0), force_N=np.minimum(noisy, 15.0), sample_period_s=TS))
+    # A quantised sensor (0.05 N steps) repeats values all the time, its largest one included: not clipping.
+    check_saturation(Log.from_samples(u_V=np.full(n, 1.0), force_N=np.round(noisy / 0.05) * 0.05,
+                                      sample_period_s=TS))

@@ -30,6 +30,7 @@ UNITS = {"M": "kg", "B": "N*s/m", "K_u": "N/V", "k_s": "N/m", "b_s": "N*s/m", "L
 HELD_FIELDS = ("R_a", "k_t", "n", "r")
 SCALED_FIELDS = {"M": ("m_r", "J_m"), "B": ("b_r", "B_m", "k_e"), "K_u": ("A_m",)}
 WHITE_P = 0.05  # the Ljung-Box level below which the residuals are called correlated
+STRONG_CORRELATION = 0.99  # |rho| above this is reported: the logs barely separate the two parameters
 RANK_TOL = 1e-8  # singular values of the column-normalised Jacobian below this (relative) count as zero
 
 
@@ -160,6 +161,13 @@ class CalibrationResult:
         """Every log's residuals pass the Ljung-Box test at the 5 % level."""
         return all(entry["whiteness"]["white"] for entry in self.logs)
 
+    def strong_correlations(self, level: float = STRONG_CORRELATION) -> list[tuple[str, str, float]]:
+        """Pairs of fitted parameters whose estimates correlate beyond ``level``: the logs barely separate them."""
+        c = self.correlation
+        names = self.theta_names
+        return [(names[i], names[j], float(c[i, j])) for i in range(len(names)) for j in range(i + 1, len(names))
+                if math.isfinite(c[i, j]) and abs(c[i, j]) > level]
+
     def summary(self) -> dict[str, Any]:
         """The ``gripforce calibrate --json`` object."""
         out: dict[str, Any] = {}
@@ -168,7 +176,7 @@ class CalibrationResult:
             out[JSON_KEYS[n] + "_stderr"] = self.stderr[n]
         out.update(residual_rms_N=self.residual_rms_N, residual_rms_m=self.residual_rms_m, converged=self.converged,
                    converged_reason=self.converged_reason, fitted=list(self.fitted), held=list(self.held),
-                   white=self.white,
+                   white=self.white, strong_correlations=[list(t) for t in self.strong_correlations()],
                    correlation={"names": list(self.theta_names), "matrix": self.correlation.tolist()},
                    workpieces=self.workpieces, logs=self.logs, jacobian_rank=self.jacobian_rank,
                    jacobian_condition=self.jacobian_condition, least_squares=self.least_squares,

@@ -163,6 +163,23 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(s), int(e - s)) for s, e in zip(starts, ends, strict=True)]
 
 
+def _clipped_top(force: np.ndarray, samples: int) -> list[tuple[str, int, int, str]]:
+    """Runs of identical values at the largest force that look like a clipped sensor (no full scale declared).
+
+    A clipped sensor jumps onto its flat top; a noise-free simulation that settles at its largest value creeps
+    onto it by rounding-sized steps, and a quantised sensor repeats values everywhere. Only the first counts.
+    """
+    top = float(np.max(force))
+    at_top = force == top
+    d = np.abs(np.diff(force))
+    repeats = (d == 0.0) & ~at_top[1:]
+    if np.mean(repeats) > 0.01:  # a quantised force: repeated values are normal, the heuristic cannot tell
+        return []
+    typical = float(np.median(d[d > 0])) if np.any(d > 0) else 0.0
+    return [("force_N", s, n, f"force_N stuck at its largest value {top:g} N (a clipped sensor)")
+            for s, n in _runs(at_top) if n >= samples and s > 0 and top - float(force[s - 1]) > 1e-3 * typical]
+
+
 def saturated_stretches(u: np.ndarray, force: np.ndarray, u_max: float, force_max: float | None,
                         samples: int) -> list[tuple[str, int, int, str]]:
     """``(column, first_row, length, reason)`` for each saturated stretch, in row order."""
@@ -184,8 +201,6 @@ def saturated_stretches(u: np.ndarray, force: np.ndarray, u_max: float, force_ma
         out += [("force_N", s, n, f"|force_N| at or beyond the sensor's full scale {force_max:g} N")
                 for s, n in _runs(np.abs(force) >= force_max) if n >= samples]
     elif float(np.max(force)) > 0.0:  # a force that never rises above 0 (free space) is not clipped
-        top = float(np.max(force))
-        out += [("force_N", s, n, f"force_N stuck at its largest value {top:g} N (a clipped sensor)")
-                for s, n in _runs(force == top) if n >= samples]
+        out += _clipped_top(force, samples)
     out.sort(key=lambda r: r[1])
     return out

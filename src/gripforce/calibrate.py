@@ -34,6 +34,7 @@ _WP = ("k_w", "b_w", "m_w")
 _FREE_INVOLVES = ("M", "B", "K_u", "L_a")  # a free-space log does not load the sensor
 _BOUND = math.log(1e3)  # each parameter stays within a factor 1e3 of its starting value
 _STARTS = 3  # starts of the force-only fit of an unknown workpiece
+_HOPS = (0.88, 1 / 0.88)  # restarts along (M, k_s, b_s), see _hop
 
 
 def _lumped_of(g: Any) -> dict[str, float]:
@@ -63,13 +64,13 @@ def _check_contact(log: Log) -> None:
                               "the grasp")
 
 
-def _check_log(log: Log, kind: str) -> None:
+def _check_log(log: Log, kind: str, u_max_V: float | None) -> None:
     if not isinstance(log, Log):
         raise ConfigError(f"calibrate takes gripforce.logs.Log objects, got {type(log).__name__}")
     if log.n_samples < MIN_CALIBRATION_SAMPLES:
         raise ConfigError(f"{log.source}: row {log.n_samples}, column time_s: {log.n_samples} samples; calibration "
                           f"needs at least {MIN_CALIBRATION_SAMPLES}")
-    check_saturation(log)
+    check_saturation(log, u_max_V=u_max_V)
     if kind == "contact":
         _check_contact(log)
     elif log.position_m is None:
@@ -89,16 +90,17 @@ class CalibrationProblem:
     def __init__(self, contact_logs: Sequence[Log] = (), *, free_logs: Sequence[Log] = (),
                  reference: Any = None, gripper: Any = None, hold: Sequence[str] = (),
                  inductance_H: float | None = None, check: bool = True, start: dict[str, float] | None = None,
-                 wp_start: dict[int, tuple[float, float, float]] | None = None) -> None:
+                 wp_start: dict[int, tuple[float, float, float]] | None = None, u_max_V: float | None = None
+                 ) -> None:
         from gripforce.params import Gripper, Workpiece
 
         contact_logs, free_logs = list(contact_logs), list(free_logs)
         if not contact_logs and not free_logs:
             raise ConfigError("calibration needs at least one log")
         for log in contact_logs:
-            _check_log(log, "contact")
+            _check_log(log, "contact", u_max_V)
         for log in free_logs:
-            _check_log(log, "free")
+            _check_log(log, "free", u_max_V)
         refs = list(reference) if isinstance(reference, (list, tuple)) else [reference] * len(contact_logs)
         if len(refs) != len(contact_logs):
             raise ConfigError(f"{len(refs)} reference workpieces for {len(contact_logs)} contact logs")
@@ -140,20 +142,21 @@ class CalibrationProblem:
         self.R_a = self.gripper_given.R_a
         self.nuisance = [i for i, e in enumerate(exps) if e.kind == "contact" and e.workpiece is None]
         self.theta_names = list(self.names) + [f"{w}[{exps[i].log.source}]" for i in self.nuisance for w in _WP]
-        self.grids = {i: self.workpiece_grid(i) for i in self.nuisance if i not in (wp_start or {})}
-        self.wp_start = {i: (wp_start or {}).get(i) or self.grids[i][0][1] for i in self.nuisance}
-        self.args = {"contact_logs": contact_logs, "free_logs": free_logs, "gripper": self.gripper_given,
-                     "hold": self.hold, "inductance_H": start["L_a"] if self.has_inductance else None,
-                     "reference": [None if e.workpiece is None else Workpiece(k_w=e.workpiece[0], b_w=e.workpiece[1],
-                                                                              m_w=e.workpiece[2])
-                                   for e in exps if e.kind == "contact"]}
-        if check:
+        if check:  # before the grid search below: refuse early
             if unused:
                 raise ConfigError(f"no log depends on {', '.join(unused)}: a free-space log does not load the "
                                   f"sensor; add a contact log or hold them (hold={tuple(unused)!r})")
             dirs = self.invariant_directions()
             if dirs.shape[0]:
                 raise ConfigError(_not_identifiable_message(self.theta_names, dirs[0]))
+        self.grids = {i: self.workpiece_grid(i) for i in self.nuisance if i not in (wp_start or {})}
+        self.wp_start = {i: (wp_start or {}).get(i) or self.grids[i][0][1] for i in self.nuisance}
+        self.args = {"contact_logs": contact_logs, "free_logs": free_logs, "gripper": self.gripper_given,
+                     "u_max_V": u_max_V,
+                     "hold": self.hold, "inductance_H": start["L_a"] if self.has_inductance else None,
+                     "reference": [None if e.workpiece is None else Workpiece(k_w=e.workpiece[0], b_w=e.workpiece[1],
+                                                                              m_w=e.workpiece[2])
+                                   for e in exps if e.kind == "contact"]}
 
     # ----------------------------------------------------------------------------------- parameters
     def values(self, theta: np.ndarray) -> tuple[dict[str, float], dict[int, tuple[float, float, float]]]:
@@ -326,7 +329,7 @@ def _staged_start(prob: CalibrationProblem, max_nfev: int) -> CalibrationProblem
     def force_only(extra: tuple[str, ...], wp_start: dict[int, tuple[float, float, float]]) -> CalibrationProblem:
         return CalibrationProblem(a["contact_logs"], reference=a["reference"], gripper=a["gripper"],
                                   hold=(*a["hold"], *extra), inductance_H=a["inductance_H"], check=False,
-                                  wp_start=wp_start)
+                                  wp_start=wp_start, u_max_V=a["u_max_V"])
 
     extra: tuple[str, ...] = ()
     if force_only(extra, prob.wp_start).invariant_directions().shape[0] and "k_s" not in prob.hold:
@@ -347,19 +350,53 @@ def _staged_start(prob: CalibrationProblem, max_nfev: int) -> CalibrationProblem
     if extra and a["free_logs"]:
         free = CalibrationProblem(free_logs=a["free_logs"], gripper=a["gripper"],
                                   hold=(*a["hold"], "k_s", "b_s", "K_u"),
-                                  inductance_H=a["inductance_H"], check=False, start={"K_u": vals["K_u"]})
+                                  inductance_H=a["inductance_H"], check=False, start={"K_u": vals["K_u"]},
+                                  u_max_V=a["u_max_V"])
         if not free.invariant_directions().shape[0] and "M" not in prob.hold:
             alpha = free.values(_solve(free, max_nfev).theta)[0]["M"] / vals["M"]
             vals = {**vals, **{n: vals[n] * alpha for n in ("M", "B", "k_s", "b_s")}}
             wps = {i: tuple(alpha * v for v in wp) for i, wp in wps.items()}
     return CalibrationProblem(a["contact_logs"], free_logs=a["free_logs"], reference=a["reference"],
                               gripper=a["gripper"], hold=a["hold"], inductance_H=a["inductance_H"],
-                              start={n: v for n, v in vals.items() if n not in prob.hold}, wp_start=wps)
+                              start={n: v for n, v in vals.items() if n not in prob.hold}, wp_start=wps,
+                              u_max_V=a["u_max_V"])
+
+
+def _cost(prob: CalibrationProblem, fit: _Fit) -> float:
+    r = prob.residual(fit.theta, fit.weights)
+    return float(r @ r)
+
+
+def _hop(prob: CalibrationProblem, fit: _Fit, max_nfev: int) -> _Fit:
+    """Restart from the solution moved along ``(M, k_s, b_s)`` and keep the lowest cost.
+
+    The output-error cost can have a second minimum with ``M``, ``k_s`` and ``b_s`` all about 13 % off and
+    residuals as white as at the truth (seen on a light reference workpiece, 1 gripper in 40; see
+    docs/calibration.md): a start from anywhere in the +-30 % box can fall into either.
+    """
+    if not {"M", "k_s", "b_s"} <= set(prob.names):
+        return fit
+    best, best_cost = fit, _cost(prob, fit)
+    vals, wps = prob.values(fit.theta)
+    for alpha in _HOPS:
+        start = {n: v * alpha if n in ("M", "k_s", "b_s") else v for n, v in vals.items() if n not in prob.hold}
+        a = prob.args
+        trial_prob = CalibrationProblem(a["contact_logs"], free_logs=a["free_logs"], reference=a["reference"],
+                                        gripper=a["gripper"], hold=a["hold"], inductance_H=a["inductance_H"],
+                                        check=False, start=start, wp_start=wps, u_max_V=a["u_max_V"])
+        trial = _solve(trial_prob, max_nfev)
+        # Compare on the original problem's parameters and weights.
+        v, w = trial_prob.values(trial.theta)
+        moved = _Fit(prob.theta_of(v, w), best.weights, trial.status, trial.message, trial.nfev, trial.at_bound)
+        cost = _cost(prob, moved)
+        if cost < best_cost * (1 - 1e-9):
+            best, best_cost = moved, cost
+    return best
 
 
 def calibrate(contact_logs: Sequence[Log] = (), *, free_logs: Sequence[Log] = (), reference: Any = None,
               gripper: Any = None, hold: Sequence[str] = (), inductance_H: float | None = None, lags: int = 20,
-              max_nfev: int = 200) -> CalibrationResult:
+              max_nfev: int = 200, u_max_V: float | None = None) -> CalibrationResult:
     """Fit the lumped gripper parameters to recorded logs.
 
     Parameters
@@ -383,6 +420,8 @@ def calibrate(contact_logs: Sequence[Log] = (), *, free_logs: Sequence[Log] = ()
         Lags of the Ljung-Box whiteness test.
     max_nfev : int
         Budget of residual evaluations per least-squares pass.
+    u_max_V : float, optional
+        The amplifier limit [V] for the saturation check (default: each log's, else 24 V).
 
     Raises
     ------
@@ -390,9 +429,9 @@ def calibrate(contact_logs: Sequence[Log] = (), *, free_logs: Sequence[Log] = ()
         A bad log, or parameters the logs cannot identify (the message says which and what to add).
     """
     prob = CalibrationProblem(contact_logs, free_logs=free_logs, reference=reference, gripper=gripper, hold=hold,
-                              inductance_H=inductance_H)
+                              inductance_H=inductance_H, u_max_V=u_max_V)
     prob = _staged_start(prob, max_nfev)
-    fit = _solve(prob, max_nfev)
+    fit = _hop(prob, _solve(prob, max_nfev), max_nfev)
     return CalibrationResult.build(prob, fit.theta, fit.weights, fit.status, fit.message, fit.nfev, fit.at_bound,
                                    lags)
 

@@ -74,7 +74,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         k_w, b_w, m_w = args.reference_workpiece
         ref = Workpiece(k_w=k_w, b_w=b_w, m_w=m_w)
     res = calibrate(contact, free_logs=free, reference=ref, gripper=_given_gripper(args), hold=args.hold,
-                    inductance_H=args.inductance)
+                    inductance_H=args.inductance, u_max_V=args.u_max)
     if args.out:
         write_gripper_toml(res, args.out)
     if not res.converged:
@@ -97,6 +97,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         w = entry["whiteness"]
         print(f"  {entry['log']}: residual RMS {entry['residual_rms']:.3g} {entry['residual_unit']}, Ljung-Box "
               f"({w['lags']} lags) p = {w['p_value']:.3g}{'' if w['white'] else '  (residuals correlated)'}")
+    for a, b, rho in res.strong_correlations():
+        print(f"  warning: {a} and {b} correlate at {rho:+.4f}: these logs barely separate them (docs/calibration.md)")
     if args.out:
         print(f"  wrote {args.out}")
     return 0
