@@ -175,6 +175,33 @@ def test_round_trip_on_gripforce_simulator_log():
     _check(res, truth(g), ("M", "B", "K_u", "k_s", "b_s"))
 
 
+def test_second_minimum_is_escaped():
+    """On a light, damped reference block the cost has a second minimum, M, k_s, b_s about 13 % high.
+
+    Found by examples/calibration_study.py (gripper 36 of 40). A fit started in it stays there; calibrate
+    restarts along (M, k_s, b_s) and returns the lower minimum, at the truth.
+    """
+    from gripforce.calibrate import _solve
+
+    rng = np.random.default_rng(10_036)
+    g = ref.perturbed(rng)
+    w = Workpiece(k_w=2000.0, b_w=200.0, m_w=0.2)
+    log = contact_log(g, w, rng)
+    t = truth(g)
+    costs = {}
+    for label, f in (("truth", 1.0), ("high", 1.137)):
+        start = {n: v * (f if n in ("M", "k_s", "b_s") else 1.0) for n, v in t.items() if n != "L_a"}
+        prob = CalibrationProblem([log], reference=w, start=start)
+        fit = _solve(prob, 200)
+        v = prob.values(fit.theta)[0]
+        r = prob.residual(fit.theta)
+        costs[label] = (float(r @ r), v["M"] / t["M"] - 1)
+    assert abs(costs["truth"][1]) < 0.01 and costs["high"][1] > 0.1  # two distinct minima ...
+    assert costs["high"][0] > costs["truth"][0]  # ... and the one at the truth is lower
+    res = calibrate([log], reference=w)
+    _check(res, t, ("M", "B", "K_u", "k_s", "b_s"))
+
+
 # ------------------------------------------------------------------------------------- identifiability
 def test_force_alone_scales_with_the_gripper_as_a_whole():
     """Independent proof: scaling every impedance (gripper and workpiece) by one factor leaves the force as is."""
@@ -214,6 +241,24 @@ def test_jacobian_is_rank_deficient_without_the_reference():
     assert unknown.invariant_directions().shape[0] == 1
     with pytest.raises(ConfigError, match="force alone scales with the gripper as a whole"):
         calibrate([log])
+
+
+def test_bad_arguments():
+    from gripforce.errors import ParameterError
+
+    log = contact_log(Gripper(), HARD, np.random.default_rng(0))
+    with pytest.raises(ParameterError, match="lags"):
+        calibrate([log], reference=HARD, lags=0)
+    with pytest.raises(ConfigError, match="cannot hold x"):
+        calibrate([log], reference=HARD, hold=("x",))
+    with pytest.raises(ConfigError, match="cannot hold L_a"):
+        calibrate([log], reference=HARD, hold="L_a")
+    with pytest.raises(ParameterError, match="inductance_H"):
+        calibrate([log], reference=HARD, inductance_H=-1.0)
+    with pytest.raises(ConfigError, match="at least one log"):
+        calibrate()
+    with pytest.raises(ConfigError, match="position_m is missing"):
+        calibrate(free_logs=[log], hold=("k_s", "b_s", "M"))
 
 
 def test_encoder_alone_gives_only_ratios():
