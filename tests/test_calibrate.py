@@ -145,6 +145,15 @@ def test_round_trip_with_armature_inductance():
         assert res.stderr["L_a"] / res.values["L_a"] < 0.03
 
 
+def test_whiteness_flags_a_missing_inductance():
+    """A plant with L_a = 0.24 mH fitted without it: b_s comes out about 20 % low, and Ljung-Box says so."""
+    rng = np.random.default_rng(0)
+    g = ref.perturbed(rng)
+    res = calibrate([contact_log(g, HARD, rng, L_a=ref.SPEC_L_A)], reference=HARD)
+    assert res.values["b_s"] / g.b_s - 1 < -0.1
+    assert res.logs[0]["whiteness"]["p_value"] < 1e-6 and not res.white
+
+
 def test_round_trip_encoder_and_force_without_reference():
     """No reference object: a free-space encoder log fixes the scale that force alone leaves open."""
     for seed in range(2):
