@@ -21,7 +21,7 @@ PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 PROJECT = PYPROJECT["project"]
 # import name -> distribution that provides it; a new third-party import must be added here and declared
 DIST_OF = {"numpy": "numpy", "numba": "numba", "pandas": "pandas", "pyarrow": "pyarrow", "matplotlib": "matplotlib",
-           "control": "control", "distributed": "dask"}
+           "control": "control", "distributed": "dask", "scipy": "scipy", "mujoco": "mujoco"}
 
 
 def _name(req: str) -> str:
@@ -46,12 +46,14 @@ def _imports() -> dict[str, set[str]]:
     return out
 
 
-def test_every_import_is_declared_and_scipy_is_test_only():
+def test_every_import_is_declared_and_scipy_is_an_extra():
     core = {_name(r) for r in PROJECT["dependencies"]}
     extras = {_name(r) for reqs in PROJECT["optional-dependencies"].values() for r in reqs}
     imports = _imports()
-    assert "scipy" not in imports, imports.get("scipy")
+    # scipy: only the calibration (an extra) and the tests' references
+    assert set(imports.get("scipy", set())) <= {"fit.py", "model.py"}, imports.get("scipy")
     assert "scipy" not in core
+    assert "scipy" in {_name(r) for r in PROJECT["optional-dependencies"]["calibrate"]}
     assert "scipy" in {_name(r) for r in PROJECT["optional-dependencies"]["test"]}  # the tests' references
     for mod, files in imports.items():
         assert mod in DIST_OF, f"{mod} (imported in {sorted(files)}) is not a known dependency"
