@@ -612,6 +612,15 @@ class Runner:
         self.cs = self._cs0.copy()
         self.frozen = False
 
+    @property
+    def kernel_state(self) -> tuple[int, np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
+        """``(est_kind, ep, es, ctrl_kind, cp, cs)``: what :meth:`step` passes to ``engine.controller_sample``.
+
+        For compiled loops that run this runner's step without Python per sample (``gripforce.cosim``);
+        ``es`` and ``cs`` are the live state, updated in place.
+        """
+        return self._kinds[0], self._ep, self.es, self._kinds[1], self._cp, self.cs
+
     def freeze(self, frozen: bool = True) -> None:
         """Stop (or restart) adapting the estimates; the observer keeps running."""
         self.frozen = bool(frozen)
