@@ -9,7 +9,9 @@ For each integrator, at Ts = 1e-4 s with 10 substeps (substep 1e-5 s), on the so
   replaced by empty C functions (estimator, controller, sensor model, traces, the indirect calls), and, as a
   cross-check, the difference between the co-simulation and the sampled open loop;
 - the exact engine on the same scenario, and the ratio.
-Each time is the best of ``--repeat`` rounds, the rounds interleaved. Target: overhead at most 2 us per sample.
+Each time is the calling thread's CPU time (every measured loop runs on it; CPU time, not wall time, so that
+other processes on a shared machine do not count), the best of ``--repeat`` interleaved rounds. Target: overhead
+at most 2 us per sample.
 
 Usage: ``python benchmarks/bench_mujoco.py [--repeat N] [--controller NAME]``
 """
@@ -73,12 +75,12 @@ def null_mujoco_loop(sc: Scenario, plant: MujocoPlant) -> float:
     n = pa.n
     trace, extra = np.empty((n, engine.N_SIG)), np.empty((n, 3))
     metrics, est_out = np.empty(N_METRICS), np.empty(engine.N_EST_OUT)
-    t0 = time.perf_counter()
+    t0 = time.thread_time()
     term, steps = MK.closed_loop(NULL_FNS, lay, plant.substep_s, plant.gap_m, ctrl, sdata, qpos, qvel, warn,
                                  est_kind, ep, es, ctrl_kind, cp, cs, pa.mode, pa.u_open, pa.shape, pa.shape_dot,
                                  pa.adapt, sc.protocol.force_N, 0.0, 0.0, 0, np.uint64(1), sc.simulation.u_max_V, Ts,
                                  1e3, 10**9, pa.k_force, trace, extra, metrics, est_out, contact)
-    dt = time.perf_counter() - t0
+    dt = time.thread_time() - t0
     assert steps == n, (term, steps)
     return dt
 
@@ -100,9 +102,9 @@ def main() -> None:
     best: dict[str, float] = {}
 
     def timed(key: str, fn) -> None:  # type: ignore[no-untyped-def]
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         fn()
-        best[key] = min(best.get(key, np.inf), time.perf_counter() - t0)
+        best[key] = min(best.get(key, np.inf), time.thread_time() - t0)
 
     # Warm-up (compile or load the caches), then interleaved rounds.
     simulate(scenario=sc)
@@ -125,7 +127,7 @@ def main() -> None:
 
     us = 1e6 / n
     print(f"MuJoCo co-simulation, {args.controller}, Ts = {TS:g} s, {round(TS / SUBSTEP)} substeps of {SUBSTEP:g} s, "
-          f"{n} samples (1 s); best of {args.repeat} rounds\n")
+          f"{n} samples (1 s); thread CPU time, best of {args.repeat} rounds\n")
     print("| integrator | co-simulated second [s] | MuJoCo stepping [us/sample] | sampling at the instants "
           "[us/sample] | controller overhead, null MuJoCo [us/sample] | cosim - open loop [us/sample] | "
           "cosim / exact engine |")
