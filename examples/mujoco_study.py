@@ -56,19 +56,21 @@ def convergence(quick: bool) -> None:
     y_spec = exact_step(STEP_WP, n)
     y_pad = exact_step(with_pad(STEP_WP, 1e-3), n)
     print("\n### Convergence: 1 V step on (k_w, b_w) = (1234, 345), 1 s\n")
-    print("| integrator | substep [s] | max err vs exact engine [mN] | max err vs pad model [mN] | "
-          "cost per co-simulated s [s] |")
-    print("|---|---|---|---|---|")
+    print("| integrator | contact impedance d | substep [s] | max err vs exact engine [mN] | "
+          "max err vs pad model [mN] | CPU time per co-simulated s [s] |")
+    print("|---|---|---|---|---|---|")
     subs = (2e-5, 1e-5, 5e-6) if quick else (2e-5, 1e-5, 5e-6, 2e-6, 1e-6)
-    for integ in ("RK4", "Euler"):
-        for h in subs:
-            plant = MujocoPlant.from_params(workpiece=STEP_WP, options=MujocoOptions(substep_s=h, integrator=integ))
-            t0 = time.perf_counter()
-            y = plant.run_open_loop(np.ones(n), TS)["y_N"]
-            dt = time.perf_counter() - t0
-            e1 = 1e3 * np.nanmax(np.abs(y - y_spec)) if np.all(np.isfinite(y)) else np.inf
-            e2 = 1e3 * np.nanmax(np.abs(y - y_pad)) if np.all(np.isfinite(y)) else np.inf
-            print(f"| {integ} | {h:g} | {e1:.4f} | {e2:.4f} | {dt:.2f} |")
+    rows = [("RK4", 0.9999, h) for h in subs] + [("Euler", 0.9, h) for h in subs]
+    rows += [("Euler", 0.9999, h) for h in (2e-5, 1e-5, 5e-6)]
+    for integ, d, h in rows:
+        opts = MujocoOptions(substep_s=h, integrator=integ, contact_impedance=d)
+        plant = MujocoPlant.from_params(workpiece=STEP_WP, options=opts)
+        t0 = time.thread_time()
+        y = plant.run_open_loop(np.ones(n), TS)["y_N"]
+        dt = time.thread_time() - t0
+        e1 = 1e3 * np.max(np.abs(y - y_spec))
+        e2 = 1e3 * np.max(np.abs(y - y_pad))
+        print(f"| {integ} | {d:g} | {h:g} | {e1:.4f} | {e2:.4f} | {dt:.2f} |")
 
 
 def pad_mass() -> None:
