@@ -98,6 +98,7 @@ class MujocoPlant:
                  names: Mapping[str, str] | None = None, gap_m: float | None = None, source: str = "MJCF") -> None:
         self.model = model
         self.source = source
+        self.xml: str | None = None  # the MJCF text, when the plant was made from one
         unknown = sorted(set(names or {}) - set(ELEMENTS))
         if unknown:
             raise ConfigError(f"unknown element role(s) {', '.join(unknown)}; valid roles: {', '.join(ELEMENTS)}")
@@ -119,7 +120,9 @@ class MujocoPlant:
         self.gap_m = math.nan if gap_m is None else float(gap_m)
         self._lay[MK.L_PAD] = -1
         if gap_m is not None:
-            pad = model.joint(PAD_JOINT).id
+            pad = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, PAD_JOINT)
+            if pad < 0:
+                raise ConfigError(f"{source}: gap_m needs the built model's pad joint {PAD_JOINT!r}")
             self._lay[MK.L_PAD], self._lay[MK.L_PAD_V] = int(model.jnt_qposadr[pad]), int(model.jnt_dofadr[pad])
         self.data = mujoco.MjData(model)
         self._lay[MK.L_MODEL] = model._address
@@ -159,8 +162,6 @@ class MujocoPlant:
         except OSError as exc:
             raise ConfigError(f"cannot read MJCF file {str(path)!r}: {exc.strerror or exc}") from None
         return cls.from_xml(xml, substep_s=substep_s, names=names, source=str(path))
-
-    xml: str | None = None
 
     def _find(self, role: str, obj: mujoco.mjtObj, kind: str) -> int:
         name = self.names[role]
