@@ -131,6 +131,12 @@ def naive() -> None:
     print("\n### The naive mapping (sensor = MuJoCo contact, solref = \"-k_s -b_s\")\n")
     print(f"Open loop, 1 V step on (1234, 345): max error {1e3 * np.max(np.abs(y - y_spec)):.1f} mN, final force "
           f"{y[-1]:.4f} N against {y_spec[-1]:.4f} N.\n")
+    k_s = Gripper().k_s
+    for u in (0.2, 1.0, 3.0):  # static stiffness of the naive contact: force over penetration after 3 s at rest
+        tr = MujocoPlant.from_params(workpiece=STEP_WP, options=nv).run_open_loop(np.full(int(3.0 / TS), u), TS)
+        pen = tr["x_r_m"][-1] - tr["x_w_m"][-1]
+        print(f"- static stiffness at {tr['y_N'][-1]:.2f} N: {tr['y_N'][-1] / pen / k_s:.3f} k_s")
+    print()
     print("| controller | workpiece | overshoot % naive / faithful / exact | ripple [mN] naive / faithful / exact | "
           "max diff to exact [mN] naive / faithful |")
     print("|---|---|---|---|---|")
