@@ -189,3 +189,16 @@ def test_runs_are_repeatable_and_leave_the_runner_state_alone() -> None:
     b = simulate_mujoco(scenario=sc, plant=plant)
     assert np.array_equal(a.signals["y_true_N"], b.signals["y_true_N"])
     assert np.array_equal(a.signals["u_V"], b.signals["u_V"])
+
+
+def test_sensor_model_is_the_engines() -> None:
+    """MuJoCo's measured force is built from its true force exactly as the engine builds its own: noise from the
+    case's stream, quantisation, then delay. If the engine's sensor model changes, this fails for the engine."""
+    s = Sensor(noise_std_N=0.02, quantization_N=2e-3, delay_samples=3, seed=5)
+    sc = Scenario(controller="pi", sensor=s, protocol=Protocol(identification_s=0.02, force_phase_s=0.03))
+    z = normal_sequence(s.seed, 0, 500)
+    for res in (simulate(scenario=sc), simulate_mujoco(scenario=sc)):
+        y, y_m = res.signals["y_true_N"], res.signals["y_meas_N"]
+        d, q = s.delay_samples, s.quantization_N
+        want = [0.0] * d + [q * math.floor((y[k] + s.noise_std_N * z[k]) / q + 0.5) for k in range(y.size - d)]
+        assert np.array_equal(y_m, want)
