@@ -20,9 +20,8 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-
 import numba
+import numpy as np
 
 from gripforce.params import KNOWN_BOX, Workpiece
 from gripforce.plant.sampled import pack_linear

@@ -18,8 +18,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import calib_reference as ref
-from gripforce.calibration.excitation import calibration_excitation
 from gripforce.calibration import calibrate
+from gripforce.calibration.excitation import calibration_excitation
 from gripforce.logs import Log
 from gripforce.params import HARD, Gripper, Workpiece
 from gripforce.simulate import multisine
