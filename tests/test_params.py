@@ -11,10 +11,11 @@ from gripforce.errors import ParameterError
 from gripforce.params import HARD, KNOWN_BOX, SOFT, Box, Gripper, Workpiece
 
 # Field lists and domains typed in from spec §2–§3: every physical parameter is positive, except the
-# frictions/dampings B_m, b_r, b_w, which may be zero (B_m = 0 is even the reference value).
-GRIPPER_FIELDS = ["A_m", "R_a", "k_t", "k_e", "J_m", "B_m", "n", "r", "m_r", "b_r", "k_s", "b_s"]
+# frictions/dampings B_m, b_r, b_w, which may be zero (B_m = 0 is even the reference value). Issue #13 adds
+# L_a and i_max, where 0 means "neglected" and "no limit", and the integer counts_per_rev (tests/test_hybrid_model.py).
+GRIPPER_FIELDS = ["A_m", "R_a", "k_t", "k_e", "J_m", "B_m", "n", "r", "m_r", "b_r", "k_s", "b_s", "L_a", "i_max"]
 WORKPIECE_FIELDS = ["m_w", "k_w", "b_w"]
-ZERO_ALLOWED = {("gripper", "B_m"), ("gripper", "b_r"), ("workpiece", "b_w")}
+ZERO_ALLOWED = {("gripper", "B_m"), ("gripper", "b_r"), ("workpiece", "b_w"), ("gripper", "L_a"), ("gripper", "i_max")}
 
 ALL_FIELDS = [(Gripper, "gripper", f) for f in GRIPPER_FIELDS] + [(Workpiece, "workpiece", f) for f in WORKPIECE_FIELDS]
 FIELD_IDS = [f"{sec}.{name}" for _, sec, name in ALL_FIELDS]
@@ -28,8 +29,9 @@ def _expected_domain(section: str, name: str) -> str:
 
 
 def test_field_lists_are_complete():
-    # spec §2/§3: the gripper has these 12 parameters (L_a is neglected), the workpiece 3.
-    assert set(Gripper.field_names()) == set(GRIPPER_FIELDS)
+    # spec §2/§3: the gripper has these 12 parameters, plus L_a, i_max and counts_per_rev (issue #13); the
+    # workpiece 3.
+    assert set(Gripper.field_names()) == set(GRIPPER_FIELDS) | {"counts_per_rev"}
     assert set(Workpiece.field_names()) == set(WORKPIECE_FIELDS)
 
 
@@ -38,7 +40,7 @@ def test_reference_gripper_defaults():
     g = Gripper()
     expected = dict(
         A_m=1.0, R_a=2.32, k_t=0.0234, k_e=0.0234, J_m=1.13e-6, B_m=0.0, n=10.0, r=0.01, m_r=0.3, b_r=5.0,
-        k_s=5e4, b_s=20.0,
+        k_s=5e4, b_s=20.0, L_a=0.0, i_max=0.0, counts_per_rev=0,
     )  # fmt: skip
     assert g.to_dict() == expected
 

@@ -51,7 +51,7 @@ def test_only_one_table_present(tmp_path):
     ("text", "key"),
     [
         ("[workpiece]\nk_x = 1.0\n", "k_x"),
-        ("[gripper]\nL_a = 0.24e-3\n", "L_a"),  # neglected by the model (spec §3), so not a parameter
+        ("[gripper]\ninductance = 0.24e-3\n", "inductance"),  # a CLI flag name, not a field (that is L_a)
         ("[gripper]\nR_a = 2.0\nsection = 'x'\n", "section"),  # a ClassVar, not a field
         ("[workpiece]\n[workpiece.extra]\nk_w = 1.0\n", "extra"),  # nested table
     ],

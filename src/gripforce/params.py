@@ -161,6 +161,11 @@ class Gripper(Params):
         doc="force-sensor damping",
         why_lo="b_s = 0 gives the plant relative degree 2, so the equivalent control (29) is undefined",
     )
+    # Issue #13: used by the hybrid contact plant (gripforce.hybrid); the linear plant of spec §2 neglects them.
+    L_a: float = param(0.0, "H", lo_open=False, doc="armature inductance; 0 = neglected (spec §3)")
+    i_max: float = param(0.0, "A", lo_open=False, doc="amplifier current limit |i_a| <= i_max; 0 = no limit")
+    counts_per_rev: int = integer(0, "1/rev", lo=0, hi=2**31 - 1,
+                                  doc="encoder counts per motor revolution; 0 = no encoder")
 
     # Lumped quantities at the finger (spec §2).
     @property
