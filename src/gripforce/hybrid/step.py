@@ -1,0 +1,239 @@
+"""The compiled step of the hybrid plant: one sample period under a held voltage, events located inside.
+
+``step(p, s, u)`` advances the state record ``s`` over ``Ts`` with the command ``u`` [V] held (clipped to
+``+-u_max``). Fast path: every ``BLOCK`` periods a bound proves that no guard can cross in any of the next
+``BLOCK`` periods while the guards stay above it (bounds.py); a period is then one exact ZOH product, its
+guard values at the end and a comparison. Otherwise the slow path walks the dyadic sub-intervals of the
+period, certifies each one with the same kind of bound or halves it, and on the finest level locates events
+on the Taylor polynomial (fine.py). A period without an event always ends with the one-period ZOH product,
+so both paths give the same bits; with ``L_a = 0`` and no limit, contact is exactly today's plant
+(``x0' = b0*u + a00*x0 + a01*x1 + a02*x2 + a03*x3`` ...).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from gripforce.hybrid.fine import (
+    dip_bound,
+    fine_interval,
+    guards_into,
+    modal_into,
+    propagate,
+    settle,
+)
+from gripforce.hybrid.layout import BLOCK, CONTACT, FAST_GENERIC, FAST_NONE, FAST_SIMPLE, N_G, N_X
+
+__all__ = ["step", "step_cached"]
+
+
+@numba.njit(cache=True)
+def _refresh(p: np.void, s: np.void, u: float) -> None:
+    """The no-event bound for the next ``BLOCK`` periods from the current state, ``u`` the reference input.
+
+    Sets ``quiet = BLOCK`` only if a fast path applies and the guards already clear the bound now, so the
+    fast path then checks the end of each period alone.
+    """
+    m = s.mode
+    s.quiet = 0
+    if p.simple != 0 and m == CONTACT:
+        s.fast = FAST_SIMPLE
+    elif p.U[m, 0] < math.inf:
+        s.fast = FAST_GENERIC
+    else:
+        s.fast = FAST_NONE
+        return
+    modal_into(p, m, s.x, u, s.xi)
+    for j in range(N_G):
+        if p.g_on[m, j] != 0:
+            s.bound[j] = p.U[m, j] + dip_bound(p, m, 0, j, s.xi)
+            if not s.gv[j] + p.gu[m, j] * (u - s.u) > s.bound[j]:
+                return
+        else:
+            s.bound[j] = 0.0
+    s.quiet = BLOCK
+
+
+@numba.njit(cache=True)
+def _zoh4(p: np.void, x: np.ndarray, u: float, out: np.ndarray) -> None:
+    """Today's 4-state ZOH product, operation for operation (``out`` must not be ``x``)."""
+    out[0] = (p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x[0] + p.Ad[1, 0, 0, 1] * x[1] + p.Ad[1, 0, 0, 2] * x[2]
+              + p.Ad[1, 0, 0, 3] * x[3])
+    out[1] = (p.Bd[1, 0, 1] * u + p.Ad[1, 0, 1, 0] * x[0] + p.Ad[1, 0, 1, 1] * x[1] + p.Ad[1, 0, 1, 2] * x[2]
+              + p.Ad[1, 0, 1, 3] * x[3])
+    out[2] = (p.Bd[1, 0, 2] * u + p.Ad[1, 0, 2, 0] * x[0] + p.Ad[1, 0, 2, 1] * x[1] + p.Ad[1, 0, 2, 2] * x[2]
+              + p.Ad[1, 0, 2, 3] * x[3])
+    out[3] = (p.Bd[1, 0, 3] * u + p.Ad[1, 0, 3, 0] * x[0] + p.Ad[1, 0, 3, 1] * x[1] + p.Ad[1, 0, 3, 2] * x[2]
+              + p.Ad[1, 0, 3, 3] * x[3])
+    out[4] = x[4]
+    out[5] = x[5]
+
+
+@numba.njit(cache=True)
+def _one_period(p: np.void, m: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
+    if p.simple != 0 and m == CONTACT:
+        _zoh4(p, x, u, out)
+    else:
+        propagate(p, m, 0, x, u, out)
+
+
+@numba.njit(cache=True)
+def _fast_generic(p: np.void, s: np.void, u: float) -> bool:
+    """The fast path of the modes other than today's plant; False if the bound does not prove the period."""
+    m = s.mode
+    propagate(p, m, 0, s.x, u, s.xn)
+    guards_into(p, m, s.xn, u, s.gn)
+    for j in range(N_G):
+        if p.g_on[m, j] != 0:
+            g_start = s.gv[j] + p.gu[m, j] * (u - s.u)  # the held input changed at the period start
+            if not (g_start > s.bound[j] and s.gn[j] > s.bound[j]):
+                return False
+    for i in range(N_X):
+        s.x[i] = s.xn[i]
+    for j in range(N_G):
+        s.gv[j] = s.gn[j]
+    return True
+
+
+@numba.njit(cache=True)
+def _aligned_level(pos: int, n_lev: int) -> int:
+    """The coarsest dyadic level whose grid contains ``pos`` (in units of the finest level)."""
+    lev = n_lev
+    q = pos
+    while lev > 0 and (q & 1) == 0:
+        q >>= 1
+        lev -= 1
+    return lev
+
+
+@numba.njit(cache=True)
+def _slow(p: np.void, s: np.void, u: float) -> None:
+    x = s.x
+    for i in range(N_X):
+        s.x0[i] = x[i]
+    m0 = s.mode
+    settle(p, s, u, 0.0)  # the new input may put the plant past a current-limit guard at once
+    n_lev = p.n_lev
+    total = 1 << n_lev
+    pos = 0
+    lev = 0
+    guards_into(p, s.mode, x, u, s.gv)
+    while pos < total:
+        m = s.mode
+        propagate(p, m, lev, x, u, s.xn)
+        guards_into(p, m, s.xn, u, s.gn)
+        crossed = False
+        for j in range(N_G):
+            if p.g_on[m, j] != 0 and s.gn[j] < -p.tol[m, j]:
+                crossed = True
+        proved = False
+        if not crossed:
+            modal_into(p, m, x, u, s.xi)
+            proved = True
+            for j in range(N_G):
+                if p.g_on[m, j] != 0:
+                    if not min(s.gv[j], s.gn[j]) > dip_bound(p, m, lev, j, s.xi):
+                        proved = False
+        if proved:
+            for i in range(N_X):
+                x[i] = s.xn[i]
+            for j in range(N_G):
+                s.gv[j] = s.gn[j]
+            pos += 1 << (n_lev - lev)
+            lev = _aligned_level(pos, n_lev)
+        elif lev < n_lev:
+            lev += 1
+        else:
+            fine_interval(p, s, u, p.h[n_lev], pos * p.h[n_lev])
+            guards_into(p, s.mode, x, u, s.gv)
+            pos += 1
+            lev = _aligned_level(pos, n_lev)
+    if s.n_ev == 0:
+        # No event: the one-period product from the start, the same bits as the fast path.
+        _one_period(p, m0, s.x0, u, x)
+        guards_into(p, m0, x, u, s.gv)
+
+
+@numba.njit(cache=True)
+def _finish_slow(p: np.void, s: np.void, u: float) -> None:
+    """The slow path and its bookkeeping (kept out of line: the fast path is what callers inline)."""
+    _slow(p, s, u)
+    s.F = s.gv[0] if (s.mode & 1) == 1 and s.gv[0] > 0.0 else 0.0
+    s.quiet = 0  # the bound belonged to the state before; recompute it next period
+    s.u = u
+    s.k += 1
+
+
+@numba.njit(cache=True)
+def _finish_generic(p: np.void, s: np.void, u: float) -> bool:
+    if not _fast_generic(p, s, u):
+        return False
+    s.F = s.gv[0] if (s.mode & 1) == 1 and s.gv[0] > 0.0 else 0.0
+    s.u = u
+    s.k += 1
+    s.quiet -= 1
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: float, u: float
+                ) -> tuple[float, float, float, float]:
+    """:func:`step` for loops that keep ``s.x[0:4]`` in scalar locals; returns the new ``s.x[0:4]``.
+
+    ``x0..x3`` must equal ``s.x[0:4]``; the record is kept up to date as well. On the fast path the new
+    state is computed from the arguments, so it stays in registers across periods: a state read back from
+    memory every period costs about 25 % more than today's plant (store-to-load latency on the recurrence).
+    """
+    u = min(max(u, p.u_min), p.u_max)
+    s.n_ev = 0
+    if s.quiet <= 0:
+        _refresh(p, s, u)
+    if s.quiet > 0:
+        if s.fast == FAST_SIMPLE:
+            # Today's plant (engine.run_case), operation for operation.
+            n0 = p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x0 + p.Ad[1, 0, 0, 1] * x1 + p.Ad[1, 0, 0, 2] * x2 + \
+                p.Ad[1, 0, 0, 3] * x3
+            n1 = p.Bd[1, 0, 1] * u + p.Ad[1, 0, 1, 0] * x0 + p.Ad[1, 0, 1, 1] * x1 + p.Ad[1, 0, 1, 2] * x2 + \
+                p.Ad[1, 0, 1, 3] * x3
+            n2 = p.Bd[1, 0, 2] * u + p.Ad[1, 0, 2, 0] * x0 + p.Ad[1, 0, 2, 1] * x1 + p.Ad[1, 0, 2, 2] * x2 + \
+                p.Ad[1, 0, 2, 3] * x3
+            n3 = p.Bd[1, 0, 3] * u + p.Ad[1, 0, 3, 0] * x0 + p.Ad[1, 0, 3, 1] * x1 + p.Ad[1, 0, 3, 2] * x2 + \
+                p.Ad[1, 0, 3, 3] * x3
+            f1 = p.C[0] * n0 + p.C[1] * n1 + p.C[2] * n2 + p.C[3] * n3
+            if f1 > s.bound[0]:  # the start cleared it too (the previous period, or _refresh)
+                x = s.x
+                x[0] = n0
+                x[1] = n1
+                x[2] = n2
+                x[3] = n3
+                s.gv[0] = f1
+                s.F = f1
+                s.u = u
+                s.k += 1
+                s.quiet -= 1
+                return n0, n1, n2, n3
+        elif _finish_generic(p, s, u):
+            return s.x[0], s.x[1], s.x[2], s.x[3]
+    _finish_slow(p, s, u)
+    return s.x[0], s.x[1], s.x[2], s.x[3]
+
+
+@numba.njit(cache=True, inline="always")
+def step(p: np.void, s: np.void, u: float) -> None:
+    """Advance the hybrid plant ``s`` over one sample period with the command ``u`` [V] held.
+
+    Parameters
+    ----------
+    p : numpy.void
+        Parameter record from :func:`gripforce.hybrid.build`.
+    s : numpy.void
+        State record (:func:`gripforce.hybrid.initial_state`), updated in place. After the call
+        ``s.n_ev`` holds the number of events in the period, ``s.ev_t`` and ``s.ev_kind`` the first
+        ``N_EV_REC`` of them (times from the start of the period [s]).
+    u : float
+        Amplifier command [V], held over the period and clipped to ``+-p.u_max``.
+    """
+    step_cached(p, s, s.x[0], s.x[1], s.x[2], s.x[3], u)
