@@ -143,3 +143,21 @@ def reference(g: Gripper, w: Workpiece, gap: float, Ts: float, u: np.ndarray) ->
         cur[k + 1] = current(y, uk, mode["elec"])
         in_contact[k + 1] = mode["contact"]
     return RefResult(t=np.arange(n + 1) * Ts, force=F, current=cur, x=xs, contact=in_contact, events=events)
+
+
+EVENT_NAMES = {"touch": 1, "release": 2, "limit+": 3, "limit-": 4, "limit off": 5}  # gripforce.hybrid EV_*
+
+
+def random_input(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Piecewise-constant commands [V]: a push (2..24 V), a hold (0.2..2 V), a pull (-24..-1 V), repeated;
+    each held for 3..25 ms at Ts = 1e-4 s (30..250 samples)."""
+    u = np.empty(n)
+    k = 0
+    phase = 0
+    while k < n:
+        d = int(rng.integers(30, 250))
+        lo, hi = [(2.0, 24.0), (0.2, 2.0), (-24.0, -1.0)][phase % 3]
+        u[k:k + d] = rng.uniform(lo, hi)
+        k += d
+        phase += 1
+    return u

@@ -46,6 +46,7 @@ def _refresh(p: np.void, s: np.void, u: float) -> None:
     else:
         s.fast = FAST_NONE
         return
+    guards_into(p, m, s.x, s.u, s.gv)  # from the state itself, in case it was set by hand
     modal_into(p, m, s.x, u, s.xi)
     for j in range(N_G):
         if p.g_on[m, j] != 0:
