@@ -10,7 +10,8 @@ Prints ratios only (absolute times on a shared machine say little):
 3. one period with an event (touch, release) and one period where the no-event bound fails but no event
    happens, each against a fast period (replayed from saved states).
 
-The loops are interleaved and each is timed ``--repeat`` times; the ratios use the best time of each.
+The loops are interleaved and each is timed ``--repeat`` times (thread CPU time, so that preemption by other
+processes does not count); the ratios use the best time of each. Runs are short (the outputs stay in cache).
 
 Usage: ``python benchmarks/bench_hybrid.py [--quick] [--repeat N]``
 """
@@ -57,9 +58,9 @@ def zoh_loop(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, u: np.ndarray, out: 
 @numba.njit(cache=True)
 def hybrid_loop(p: np.void, s: np.void, u: np.ndarray, out: np.ndarray) -> int:
     """The hybrid plant as an engine would run it: the state cached in scalar locals (``step_cached``)."""
-    x0, x1, x2, x3 = s.x[0], s.x[1], s.x[2], s.x[3]
+    x0, x1, x2, x3, x4, x5 = s.x[0], s.x[1], s.x[2], s.x[3], s.x[4], s.x[5]
     for k in range(u.shape[0]):
-        x0, x1, x2, x3 = hybrid.step_cached(p, s, x0, x1, x2, x3, u[k])
+        x0, x1, x2, x3, x4, x5 = hybrid.step_cached(p, s, x0, x1, x2, x3, x4, x5, u[k])
         out[k] = hybrid.force(p, s)
     return s.ev_total
 
@@ -113,11 +114,12 @@ def _copy(s: np.void) -> np.void:
 
 
 def _best(fn, repeat: int) -> float:
+    """Best thread CPU time of ``repeat`` calls: on a shared machine wall time also counts preemption."""
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.thread_time() - t0)
     return best
 
 
@@ -211,14 +213,14 @@ def event_ratios(reps: int, repeat: int) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer steps")
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=41)
     a = ap.parse_args()
-    n = 200_000 if a.quick else 2_000_000
+    n = 50_000 if a.quick else 200_000
     print(f"hybrid step vs today's ZOH step, {n} steps, best of {a.repeat} interleaved runs (ratio, 1.0 = same):")
     for name, v in no_event_ratios(n, a.repeat).items():
         print(f"  {name:55s} {v:8.3f}")
     print("one period against a fast contact period (replayed from saved states):")
-    for name, v in event_ratios(20_000 if a.quick else 200_000, a.repeat).items():
+    for name, v in event_ratios(2_000 if a.quick else 20_000, max(5, a.repeat // 4)).items():
         print(f"  {name:55s} {v:8.2f}")
 
 

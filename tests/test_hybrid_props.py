@@ -58,11 +58,12 @@ def test_engine_bit_for_bit_reference_protocol():
 def test_step_and_step_cached_agree_bit_for_bit():
     @numba.njit
     def run_cached(p, s, u, f):
-        x0, x1, x2, x3 = s.x[0], s.x[1], s.x[2], s.x[3]
+        x0, x1, x2, x3, x4, x5 = s.x[0], s.x[1], s.x[2], s.x[3], s.x[4], s.x[5]
         for k in range(u.shape[0]):
-            x0, x1, x2, x3 = hybrid.step_cached(p, s, x0, x1, x2, x3, u[k])
+            x0, x1, x2, x3, x4, x5 = hybrid.step_cached(p, s, x0, x1, x2, x3, x4, x5, u[k])
             f[k] = hybrid.force(p, s)
-            if x0 != s.x[0] or x1 != s.x[1] or x2 != s.x[2] or x3 != s.x[3]:
+            if (x0 != s.x[0] or x1 != s.x[1] or x2 != s.x[2] or x3 != s.x[3] or x4 != s.x[4]
+                    or x5 != s.x[5]):
                 return k  # the returned state must be the record's
         return -1
 
@@ -75,6 +76,27 @@ def test_step_and_step_cached_agree_bit_for_bit():
         assert run_cached(p, hybrid.initial_state(p), u, f) == -1
         assert np.array_equal(_bits(f), _bits(ref["force_N"][1:]))
         assert len(ref["event_t_s"]) >= 2
+
+
+@pytest.mark.parametrize("gripper", [Gripper(), Gripper(L_a=0.24e-3), Gripper(L_a=0.24e-3, i_max=5.0),
+                                     Gripper(i_max=5.0)], ids=["plain", "L_a", "L_a,limit", "limit"])
+def test_fast_path_and_slow_path_agree_bit_for_bit(gripper):
+    # With every no-event bound disabled (U = inf), each period takes the slow path: dyadic certification and
+    # event location. A period without an event must still end with the very bits of the fast path.
+    rng = np.random.default_rng(11)
+    u = random_input(rng, 3000)
+    p = hybrid.build(gripper, Workpiece(k_w=2e3, b_w=300.0, m_w=0.05), 0.003, 1e-4)
+    fast = hybrid.simulate(p, u)
+    arr = np.empty(1, dtype=p.dtype)
+    arr[0] = p
+    slow_p = arr[0]
+    slow_p["U"][:] = np.inf
+    slow = hybrid.simulate(slow_p, u)
+    assert np.array_equal(_bits(fast["x"]), _bits(slow["x"]))
+    assert np.array_equal(_bits(fast["force_N"]), _bits(slow["force_N"]))
+    assert np.array_equal(fast["event_kind"], slow["event_kind"])
+    assert np.array_equal(_bits(fast["event_t_s"]), _bits(slow["event_t_s"]))
+    assert len(fast["event_t_s"]) >= 2
 
 
 # --------------------------------------------------------------------------------------------- force >= 0
@@ -148,7 +170,7 @@ def test_compiled_step_allocates_nothing():
     @numba.njit
     def one(p, s, u):
         hybrid.step(p, s, u)
-        x0, _, _, x3 = hybrid.step_cached(p, s, s.x[0], s.x[1], s.x[2], s.x[3], u)
+        x0, _, _, x3, _, _ = hybrid.step_cached(p, s, s.x[0], s.x[1], s.x[2], s.x[3], s.x[4], s.x[5], u)
         return x3 + (hybrid.force(p, s) + hybrid.current(p, s) + hybrid.encoder_count(p, s)
                 + hybrid.encoder_position(p, s) + hybrid.finger_position(p, s) + hybrid.compression(p, s) + x0)
 

@@ -137,5 +137,5 @@ def initial_state(p: np.void) -> np.void:
     s["gv"][0] = 0.0 if p["gap"] == 0.0 else p["gap"]  # F = 0 in contact; the gap in free mode
     if p["has_limit"]:
         s["gv"][1] = s["gv"][2] = p["R_a"] * p["i_max"] if p["L_a"] == 0.0 else p["i_max"]
-    s["quiet"] = 0  # the first step computes the no-event bound
+    s["quiet"] = 0  # the first period takes the slow path, which ends by computing the no-event bound
     return s

@@ -37,11 +37,9 @@ def force_of(p: np.void, x: np.ndarray) -> float:
 
 @numba.njit(cache=True)
 def guards_into(p: np.void, m: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
-    """Values of the guards of mode ``m`` at state ``x`` under input ``u`` (0 for unused slots)."""
+    """Values of the guards of mode ``m`` at state ``x`` under input ``u`` (unused slots: the constant 1)."""
     for j in range(N_G):
-        if p.g_on[m, j] == 0:
-            out[j] = 0.0
-        elif j == 0 and (m & 1) == 1:
+        if j == 0 and (m & 1) == 1:
             out[j] = force_of(p, x)
         else:
             acc = p.g0[m, j] + p.gu[m, j] * u

@@ -59,7 +59,7 @@ N_G = 3  # guard slots per mode: 0 contact (release or touch), 1 and 2 the curre
 L_MAX = 14  # finest dyadic level: Ts / 2^14
 N_LEV = L_MAX + 1
 TAYLOR_ORDER = 12  # Taylor terms on the finest level; |A h| <= 1/4 there, so the remainder is < 5e-18
-BLOCK = 64  # periods covered by one no-event bound (see bounds.py)
+BLOCK = 1024  # periods covered by one no-event bound (see bounds.py); its input term saturates by ~256
 N_EV_REC = 8  # events recorded per period (more are counted, not recorded)
 MAX_EVENTS = 64  # events allowed in one period before the step gives up locating (status flag)
 
@@ -131,10 +131,11 @@ STATE_DTYPE = np.dtype(
         ("x", np.float64, (N_X,)),  # continuous state at the end of the last period
         ("mode", np.int64),
         ("u", np.float64),  # held command of the last period after clipping [V]
-        ("k", np.int64),  # periods done
-        ("gv", np.float64, (N_G,)),  # guard values at the end of the last period; gv[0] is C x in contact
+        # guard values at the end of the last period (gv[0] is C x in contact); not kept up to date by the fast
+        # path of today's plant, whose only guard is F: the slow path and the bound refresh recompute them
+        ("gv", np.float64, (N_G,)),
         ("F", np.float64),  # sensor force output [N], >= 0
-        ("quiet", np.int64),  # periods left for which `bound` holds (0: compute it at the next step)
+        ("quiet", np.int64),  # periods left on the bound: > 0 today's plant, < 0 generic, 0 none (slow path)
         ("fast", np.int64),  # which fast path the bound serves: FAST_SIMPLE, FAST_GENERIC or FAST_NONE
         ("bound", np.float64, (N_G,)),  # no-event bound per guard (bounds.py)
         ("n_ev", np.int64),  # events in the last period (may exceed N_EV_REC)

@@ -103,7 +103,8 @@ def mode_guards(g: Gripper, mode: int) -> dict[str, np.ndarray]:
     """The guards of ``mode``: ``g_j = G[j] x + gu[j] u + g0[j] >= 0`` while the mode lasts.
 
     Slot 0 is the contact guard: the force ``F`` in contact (release when it falls below ``-TOL_FORCE_N``),
-    the gap ``x_w + q - X_r`` in free mode (touch). Slots 1 and 2 are the current limit, when ``i_max > 0``.
+    the gap ``x_w + q - X_r`` in free mode (touch). Slots 1 and 2 are the current limit, when ``i_max > 0``;
+    unused slots hold the constant guard 1.
     With ``L_a = 0`` the current is ``(A_m u - kv v_r)/R_a``, so the guards are voltages; with ``L_a > 0`` the
     voltage-driven mode guards the current state, and a limit mode ends when the amplifier would have to
     lower the current, ``A_m u - R_a i_max - kv v_r < 0`` (``> 0`` at the negative limit).
@@ -117,6 +118,8 @@ def mode_guards(g: Gripper, mode: int) -> dict[str, np.ndarray]:
     on = np.zeros(N_G, dtype=np.int64)
     kind = np.zeros(N_G, dtype=np.int64)
     tol = np.zeros(N_G)
+    g0[:] = 1.0  # unused slots: the constant guard 1, which never fires (the fast path evaluates every slot)
+    g0[0] = 0.0
     on[0] = 1
     if contact == CONTACT:
         G[0, :4] = (g.k_s, -g.k_s, g.b_s, -g.b_s)

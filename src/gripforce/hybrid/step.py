@@ -17,6 +17,7 @@ import math
 import numba
 import numpy as np
 
+from gripforce.hybrid.fast import fast_generic
 from gripforce.hybrid.fine import (
     dip_bound,
     fine_interval,
@@ -32,10 +33,11 @@ __all__ = ["step", "step_cached"]
 
 @numba.njit(cache=True)
 def _refresh(p: np.void, s: np.void, u: float) -> None:
-    """The no-event bound for the next ``BLOCK`` periods from the current state, ``u`` the reference input.
+    """The no-event bound for the next ``BLOCK`` periods from the current state, with ``u`` as reference.
 
-    Sets ``quiet = BLOCK`` only if a fast path applies and the guards already clear the bound now, so the
-    fast path then checks the end of each period alone.
+    ``s.quiet`` becomes ``BLOCK`` for today's plant (FAST_SIMPLE), ``-BLOCK`` for the generic fast path,
+    or 0 (no fast path: the slow path next period) if the mode has none or a guard does not clear its
+    bound already now; the fast path then checks the end of each period alone.
     """
     m = s.mode
     s.quiet = 0
@@ -46,16 +48,16 @@ def _refresh(p: np.void, s: np.void, u: float) -> None:
     else:
         s.fast = FAST_NONE
         return
-    guards_into(p, m, s.x, s.u, s.gv)  # from the state itself, in case it was set by hand
+    guards_into(p, m, s.x, u, s.gv)  # from the state itself, in case it was set by hand
     modal_into(p, m, s.x, u, s.xi)
     for j in range(N_G):
         if p.g_on[m, j] != 0:
             s.bound[j] = p.U[m, j] + dip_bound(p, m, 0, j, s.xi)
-            if not s.gv[j] + p.gu[m, j] * (u - s.u) > s.bound[j]:
+            if not s.gv[j] > s.bound[j]:
                 return
         else:
             s.bound[j] = 0.0
-    s.quiet = BLOCK
+    s.quiet = BLOCK if s.fast == FAST_SIMPLE else -BLOCK
 
 
 @numba.njit(cache=True)
@@ -79,24 +81,6 @@ def _one_period(p: np.void, m: int, x: np.ndarray, u: float, out: np.ndarray) ->
         _zoh4(p, x, u, out)
     else:
         propagate(p, m, 0, x, u, out)
-
-
-@numba.njit(cache=True)
-def _fast_generic(p: np.void, s: np.void, u: float) -> bool:
-    """The fast path of the modes other than today's plant; False if the bound does not prove the period."""
-    m = s.mode
-    propagate(p, m, 0, s.x, u, s.xn)
-    guards_into(p, m, s.xn, u, s.gn)
-    for j in range(N_G):
-        if p.g_on[m, j] != 0:
-            g_start = s.gv[j] + p.gu[m, j] * (u - s.u)  # the held input changed at the period start
-            if not (g_start > s.bound[j] and s.gn[j] > s.bound[j]):
-                return False
-    for i in range(N_X):
-        s.x[i] = s.xn[i]
-    for j in range(N_G):
-        s.gv[j] = s.gn[j]
-    return True
 
 
 @numba.njit(cache=True)
@@ -160,66 +144,73 @@ def _slow(p: np.void, s: np.void, u: float) -> None:
 
 @numba.njit(cache=True)
 def _finish_slow(p: np.void, s: np.void, u: float) -> None:
-    """The slow path and its bookkeeping (kept out of line: the fast path is what callers inline)."""
+    """The slow path and its bookkeeping (out of line: callers inline only the fast path)."""
     _slow(p, s, u)
     s.F = s.gv[0] if (s.mode & 1) == 1 and s.gv[0] > 0.0 else 0.0
-    s.quiet = 0  # the bound belonged to the state before; recompute it next period
     s.u = u
-    s.k += 1
-
-
-@numba.njit(cache=True)
-def _finish_generic(p: np.void, s: np.void, u: float) -> bool:
-    if not _fast_generic(p, s, u):
-        return False
-    s.F = s.gv[0] if (s.mode & 1) == 1 and s.gv[0] > 0.0 else 0.0
-    s.u = u
-    s.k += 1
-    s.quiet -= 1
-    return True
+    _refresh(p, s, u)
 
 
 @numba.njit(cache=True, inline="always")
-def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: float, u: float
-                ) -> tuple[float, float, float, float]:
-    """:func:`step` for loops that keep ``s.x[0:4]`` in scalar locals; returns the new ``s.x[0:4]``.
+def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
+                u: float) -> tuple[float, float, float, float, float, float]:
+    """:func:`step` for loops that keep the state ``s.x`` in scalar locals; returns the new ``s.x``.
 
-    ``x0..x3`` must equal ``s.x[0:4]``; the record is kept up to date as well. On the fast path the new
-    state is computed from the arguments, so it stays in registers across periods: a state read back from
-    memory every period costs about 25 % more than today's plant (store-to-load latency on the recurrence).
+    ``x0..x5`` must equal ``s.x``; the record is kept up to date as well. On the fast path the new state is
+    computed from the arguments, so it stays in registers across periods: a state read back from memory
+    every period costs about 25 % more than today's plant (store-to-load latency on the recurrence).
     """
-    u = min(max(u, p.u_min), p.u_max)
+    if not abs(u) <= p.u_max:  # a test, not min/max on the data path: the common case costs one compare
+        u = min(max(u, p.u_min), p.u_max)
     s.n_ev = 0
-    if s.quiet <= 0:
-        _refresh(p, s, u)
-    if s.quiet > 0:
-        if s.fast == FAST_SIMPLE:
-            # Today's plant (engine.run_case), operation for operation.
-            n0 = p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x0 + p.Ad[1, 0, 0, 1] * x1 + p.Ad[1, 0, 0, 2] * x2 + \
-                p.Ad[1, 0, 0, 3] * x3
-            n1 = p.Bd[1, 0, 1] * u + p.Ad[1, 0, 1, 0] * x0 + p.Ad[1, 0, 1, 1] * x1 + p.Ad[1, 0, 1, 2] * x2 + \
-                p.Ad[1, 0, 1, 3] * x3
-            n2 = p.Bd[1, 0, 2] * u + p.Ad[1, 0, 2, 0] * x0 + p.Ad[1, 0, 2, 1] * x1 + p.Ad[1, 0, 2, 2] * x2 + \
-                p.Ad[1, 0, 2, 3] * x3
-            n3 = p.Bd[1, 0, 3] * u + p.Ad[1, 0, 3, 0] * x0 + p.Ad[1, 0, 3, 1] * x1 + p.Ad[1, 0, 3, 2] * x2 + \
-                p.Ad[1, 0, 3, 3] * x3
-            f1 = p.C[0] * n0 + p.C[1] * n1 + p.C[2] * n2 + p.C[3] * n3
-            if f1 > s.bound[0]:  # the start cleared it too (the previous period, or _refresh)
-                x = s.x
-                x[0] = n0
-                x[1] = n1
-                x[2] = n2
-                x[3] = n3
-                s.gv[0] = f1
-                s.F = f1
-                s.u = u
-                s.k += 1
-                s.quiet -= 1
-                return n0, n1, n2, n3
-        elif _finish_generic(p, s, u):
-            return s.x[0], s.x[1], s.x[2], s.x[3]
+    q = s.quiet
+    if q > 0:
+        # Today's plant (engine.run_case), operation for operation.
+        n0 = p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x0 + p.Ad[1, 0, 0, 1] * x1 + p.Ad[1, 0, 0, 2] * x2 + \
+            p.Ad[1, 0, 0, 3] * x3
+        n1 = p.Bd[1, 0, 1] * u + p.Ad[1, 0, 1, 0] * x0 + p.Ad[1, 0, 1, 1] * x1 + p.Ad[1, 0, 1, 2] * x2 + \
+            p.Ad[1, 0, 1, 3] * x3
+        n2 = p.Bd[1, 0, 2] * u + p.Ad[1, 0, 2, 0] * x0 + p.Ad[1, 0, 2, 1] * x1 + p.Ad[1, 0, 2, 2] * x2 + \
+            p.Ad[1, 0, 2, 3] * x3
+        n3 = p.Bd[1, 0, 3] * u + p.Ad[1, 0, 3, 0] * x0 + p.Ad[1, 0, 3, 1] * x1 + p.Ad[1, 0, 3, 2] * x2 + \
+            p.Ad[1, 0, 3, 3] * x3
+        f1 = p.C[0] * n0 + p.C[1] * n1 + p.C[2] * n2 + p.C[3] * n3
+        if f1 > s.bound[0]:  # the start cleared it too (the previous period, or _refresh)
+            x = s.x
+            x[0] = n0
+            x[1] = n1
+            x[2] = n2
+            x[3] = n3
+            s.F = f1
+            s.u = u
+            s.quiet = q - 1
+            if q == 1:
+                _refresh(p, s, u)
+            return n0, n1, n2, n3, x4, x5
+    elif q < 0:
+        m = s.mode
+        proved, n0, n1, n2, n3, n4, n5 = fast_generic(p, s, m, x0, x1, x2, x3, x4, x5, u)
+        if proved:
+            x = s.x
+            x[0] = n0
+            x[1] = n1
+            x[2] = n2
+            x[3] = n3
+            x[4] = n4
+            x[5] = n5
+            g0 = s.gn[0]
+            s.gv[0] = g0
+            s.gv[1] = s.gn[1]
+            s.gv[2] = s.gn[2]
+            s.F = g0 if (m & 1) == 1 and g0 > 0.0 else 0.0
+            s.u = u
+            s.quiet = q + 1
+            if q == -1:
+                _refresh(p, s, u)
+            return n0, n1, n2, n3, n4, n5
     _finish_slow(p, s, u)
-    return s.x[0], s.x[1], s.x[2], s.x[3]
+    x = s.x
+    return x[0], x[1], x[2], x[3], x[4], x[5]
 
 
 @numba.njit(cache=True, inline="always")
@@ -237,4 +228,5 @@ def step(p: np.void, s: np.void, u: float) -> None:
     u : float
         Amplifier command [V], held over the period and clipped to ``+-p.u_max``.
     """
-    step_cached(p, s, s.x[0], s.x[1], s.x[2], s.x[3], u)
+    x = s.x
+    step_cached(p, s, x[0], x[1], x[2], x[3], x[4], x[5], u)
