@@ -122,3 +122,36 @@ def test_critically_damped_part_uses_the_fallback():
     p = hybrid.build(g, w, 0.002, 1e-4)
     assert np.isinf(p["U"][hybrid.FREE]).all()  # no fast path in free mode: every period is checked
     assert np.isfinite(p["U"][hybrid.CONTACT]).all()
+
+
+@pytest.mark.parametrize("case", ["reference", "light, damped", "L_a, limit, heavy"])
+@pytest.mark.parametrize("Ts", [1e-4, 1e-3])
+def test_block_bound_under_an_adversarial_input(case, Ts):
+    # From the equilibrium for u = 0, the input history that maximises the force guard's chord deviation in
+    # period n at the grid time t*: u_m = u_max sign(dev_t*[Ad^(n-1-m) Bd]). Its deviation is the history term
+    # at full size for |du| <= u_max (half the bound's 2 u_max), so it tests how the bound was summed.
+    g, w = CASES[case]
+    p = hybrid.build(g, w, 0.002, Ts)
+    m = hybrid.CONTACT
+    flows = _flows(p, m, Ts)
+    s = np.linspace(0.0, 1.0, NGRID)
+    Gt = np.einsum("k,tkl->tl", p["G"][m, 0], flows[:, :6, :6])
+    dev_rows = Gt - (1.0 - s)[:, None] * p["G"][m, 0] - s[:, None] * Gt[-1]  # chord deviation per state, NGRID x 6
+    Ad, Bd = flows[-1][:6, :6], flows[-1][:6, 6]
+    n = 60
+    resp = np.empty((n, 6))
+    v = Bd.copy()
+    for k in range(n):  # resp[k] = Ad^k Bd
+        resp[k] = v
+        v = Ad @ v
+    per_t = np.abs(dev_rows @ resp.T).sum(axis=1)
+    t_star = int(per_t.argmax())
+    signs = np.sign(dev_rows[t_star] @ resp.T)  # for lag k
+    u_seq = p["u_max"] * signs[::-1]  # u_m with lag n-1-m
+    x = np.zeros(6)
+    for u in u_seq:
+        x = (flows[-1] @ np.r_[x, u])[:6]
+    dev, _ = _deviation(p, m, 0, flows, x, 0.0)  # period n, held input 0 (= the reference: no jump term)
+    bound = float(p["U"][m, 0])  # xi = 0 at the start (equilibrium for u = 0)
+    assert dev >= 0.9 * per_t[t_star] * p["u_max"]  # the adversary did reach its target
+    assert dev <= bound, (dev, bound)

@@ -13,11 +13,14 @@ interval: no event, grazing included.
   ``z_R = x_R - S_K x_K - S_u u`` and ``xi = V^-1 z_R`` with ``V`` the real eigenvector basis of ``A_RR``.
 - A real mode ``lambda`` contributes ``a (e^{lambda t} - (1-s) - s e^{lambda h})``, ``s = t/h``, whose
   largest magnitude is known in closed form. A complex pair contributes a rotating 2-vector; its weight is
-  the maximum of its norm over a 129-point grid plus a Lipschitz margin from the grid spacing (rigorous).
+  the maximum of its norm over a 257-point grid plus a Lipschitz margin from the grid spacing (rigorous).
 - The bound for ``BLOCK`` periods at once under any input with ``|u| <= u_max`` (the fast path): the modes
-  are stable, so ``|xi_c|`` cannot grow between periods, and a change of input moves ``xi`` by at most
-  ``|mu_c| + |beta_c| min(BLOCK, 1/(1 - |e^{lambda Ts}|))`` per volt, ``beta = V^-1 Bd_R``. ``U`` collects
-  these terms for ``|du| <= 2 u_max``, plus twice the guard's tolerance for rounding.
+  are stable, so ``|xi_c|`` (a pair: its 2-norm) cannot grow between periods. With ``du`` the change of the
+  held input from the first period's, the deviation in period ``n`` is that of ``Ad^n z`` (the state term,
+  ``sum_c W_c |xi_c|``), plus ``sum_{k<n} E[Ad^k Bd] du_{n-1-k}`` (the input history), minus ``E[S_u] du_n``
+  (the equilibrium moves with the input). ``U`` is ``2 u_max`` times the largest deviation of the last two
+  terms per volt, each lag's maximum taken over the mode sum at once (modal amplitudes of the equilibrium
+  shift are large and cancel), plus twice the guard's tolerance for rounding.
 
 A mode whose eigenvector basis is too ill-conditioned (a near-defective workpiece, ``cond(V) > 1e8``) falls
 back to physical coordinates with weights from the exact transition matrix on a grid and no fast path.
@@ -34,7 +37,8 @@ from gripforce.plant import expm
 
 __all__ = ["mode_bounds"]
 
-_NGRID = 129
+_NGRID = 257
+_LAGS = 64  # lags of the input history bounded exactly in the BLOCK bound
 _COND_MAX = 1e8
 
 
@@ -61,10 +65,14 @@ def _pair_weight(lam: complex, a_re: float, a_im: float, h: np.ndarray) -> np.nd
     d_re = f_re - (1.0 - s) * f_re[:, :1] - s * f_re[:, -1:]
     d_im = f_im - (1.0 - s) * f_im[:, :1] - s * f_im[:, -1:]
     peak = np.sqrt(d_re**2 + d_im**2).max(axis=1)
-    r = math.hypot(a_re, a_im)
-    chord = np.hypot(f_re[:, -1] - f_re[:, 0], f_im[:, -1] - f_im[:, 0])
-    margin = 0.5 / (_NGRID - 1) * (h * abs(lam) * r + chord)
-    return peak + margin
+    return peak + 0.5 / (_NGRID - 1) * _pair_lip(lam, math.hypot(a_re, a_im), h)
+
+
+def _pair_lip(lam: complex, r: float, h: np.ndarray | float) -> np.ndarray | float:
+    """Bound on ``|d/ds|`` of a pair's chord deviation: ``h (f'(t) - mean f')`` with ``|f'| <= |lambda| r`` and
+    ``|f''| <= |lambda|^2 r`` (``Re lambda <= 0``), so at most ``r min(2 h|lambda|, (h|lambda|)^2)``."""
+    x = np.asarray(h) * abs(lam)
+    return r * np.minimum(2.0 * x, x * x)
 
 
 def _partition(A: np.ndarray, b: np.ndarray) -> tuple[list[int], list[int], list[int]]:
@@ -90,6 +98,51 @@ def _real_basis(A_RR: np.ndarray) -> tuple[np.ndarray, list[tuple[complex, list[
             blocks.append((complex(li), [len(cols), len(cols) + 1]))
             cols.extend([v.real, v.imag])
     return np.column_stack(cols), blocks
+
+
+def _pair_dip(lam: complex, a_re: float, a_im: float, h: float, s: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Chord deviations of a complex pair for unit ``xi_re``, ``xi_im`` on the grid, and a bound on ``|d/ds|``."""
+    t = h * s
+    env = np.exp(lam.real * t)
+    c, sn = np.cos(lam.imag * t), np.sin(lam.imag * t)
+    f_re = env * (a_re * c - a_im * sn)
+    f_im = env * (a_re * sn + a_im * c)
+    d_re = f_re - (1.0 - s) * f_re[0] - s * f_re[-1]
+    d_im = f_im - (1.0 - s) * f_im[0] - s * f_im[-1]
+    return d_re, d_im, float(_pair_lip(lam, math.hypot(a_re, a_im), h))
+
+
+def _lag_vectors(beta: np.ndarray, mu: np.ndarray, lam1: np.ndarray) -> np.ndarray:
+    """Rows: the equilibrium shift per volt ``mu``, then ``lam1^k beta`` for ``k < _LAGS`` (modal coordinates)."""
+    rows = np.empty((min(_LAGS, BLOCK) + 1, beta.shape[0]))
+    rows[0] = mu
+    g = beta.copy()
+    for k in range(1, rows.shape[0]):
+        rows[k] = g
+        g = lam1 @ g
+    return rows
+
+
+def _input_term(D: np.ndarray, lips: list, lags: np.ndarray, beta: np.ndarray, w0: np.ndarray, blocks: list,
+                Ts: float) -> float:
+    """Largest chord deviation per volt of input change over ``BLOCK`` periods (see the module docstring).
+
+    ``lags`` holds the equilibrium shift per volt and the input response after 0, 1, ... periods
+    (:func:`_lag_vectors`). Those are summed exactly (the grid maximum of the combined deviation plus a
+    Lipschitz margin); the later lags are bounded mode by mode from their decay.
+    """
+    worst = np.abs(D @ lags.T).max(axis=0)  # per row
+    for idx, lip in lips:
+        worst += 0.5 / (_NGRID - 1) * lip * np.sqrt((lags[:, idx] ** 2).sum(axis=1))
+    total = float(worst.sum())
+    n_tail = BLOCK - (lags.shape[0] - 1)
+    for lam, idx in blocks:
+        if n_tail > 0:
+            rho = math.exp(lam.real * Ts)
+            tail = rho ** (lags.shape[0] - 1) * (n_tail if rho >= 1.0 - 1.0 / n_tail else 1.0 / (1.0 - rho))
+            total += w0[idx[0]] * float(np.linalg.norm(beta[idx])) * tail
+    return total
 
 
 def mode_bounds(A: np.ndarray, b: np.ndarray, G: np.ndarray, on: np.ndarray, tol: np.ndarray,
@@ -119,34 +172,34 @@ def mode_bounds(A: np.ndarray, b: np.ndarray, G: np.ndarray, on: np.ndarray, tol
     mu[:nR] = Vinv @ S_u
     # The guard sees the full eigenvectors: integrators follow as x_N = A_NR v / lambda.
     beta = Vinv @ Bd0[R]
+    lags = _lag_vectors(beta, mu[:nR], Vinv @ Ad0[np.ix_(R, R)] @ V)  # one period in modal coordinates
     hh = h[:N_LEV]
+    s_grid = np.linspace(0.0, 1.0, _NGRID)
     for j in range(N_G):
         if not on[j]:
             continue
-        u_term = 0.0
+        D = np.zeros((_NGRID, nR))  # level-0 chord deviation of the guard for a unit modal coordinate
+        lips = []  # (columns, bound on |d/ds| of their 2-vector)
         for lam, idx in blocks:
+            v = np.zeros(N_X, dtype=complex)
+            v[R] = V[:, idx[0]] if len(idx) == 1 else V[:, idx[0]] + 1j * V[:, idx[1]]
+            if N:
+                v[N] = A[np.ix_(N, R)] @ v[R] / lam
             if len(idx) == 1:
-                v = np.zeros(N_X, dtype=complex)
-                v[R] = V[:, idx[0]]
-                if N:
-                    v[N] = A[np.ix_(N, R)] @ V[:, idx[0]] / lam.real
                 a = float(G[j] @ v.real)
-                w = abs(a) * _phi_real(lam.real * hh)
-                mu_n, beta_n = abs(mu[idx[0]]), abs(beta[idx[0]])
+                m0 = lam.real * h[0]
+                W[:, j, idx[0]] = abs(a) * _phi_real(lam.real * hh)
+                D[:, idx[0]] = a * (np.exp(m0 * s_grid) - 1.0 + s_grid * -np.expm1(m0))
+                # d/ds = a (mu e^{mu s} - (e^mu - 1)) = a mu (e^{mu s} - mean of e^{mu s}), |.| <= |a mu| min(1, |mu|)
+                lips.append((idx, abs(a * m0) * min(1.0, abs(m0))))
             else:
-                v = np.zeros(N_X, dtype=complex)
-                v[R] = V[:, idx[0]] + 1j * V[:, idx[1]]
-                if N:
-                    v[N] = A[np.ix_(N, R)] @ v[R] / lam
                 a_re, a_im = float(G[j] @ v.real), float(G[j] @ v.imag)
                 w = _pair_weight(lam, a_re, a_im, hh)
-                mu_n, beta_n = float(np.hypot(*mu[idx])), float(np.hypot(*beta[idx]))
-            for c in idx:
-                W[:, j, c] = w
-            rho = math.exp(lam.real * h[0])
-            reach = BLOCK if rho >= 1.0 - 1.0 / BLOCK else 1.0 / (1.0 - rho)
-            u_term += w[0] * (mu_n + beta_n * reach)
-        U[j] = 2.0 * u_max * u_term + 2.0 * tol[j]
+                W[:, j, idx[0]] = W[:, j, idx[1]] = w
+                d_re, d_im, lip = _pair_dip(lam, a_re, a_im, float(h[0]), s_grid)
+                D[:, idx[0]], D[:, idx[1]] = d_re, d_im
+                lips.append((idx, lip))
+        U[j] = 2.0 * u_max * _input_term(D, lips, lags, beta, W[0, j, :nR], blocks, h[0]) + 2.0 * tol[j]
     return {"Mx": Mx, "mu": mu, "W": W, "U": U}
 
 
