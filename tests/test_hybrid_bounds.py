@@ -107,13 +107,18 @@ def test_block_bound_holds_for_any_admissible_input(case):
                      else rng.uniform(-p["u_max"], p["u_max"], BLOCK))
             xi = _xi(p, m, x, float(u_seq[0]))
             bounds = [float(p["U"][m, j] + p["W"][m, 0, j] @ np.abs(xi)) for j in range(N_G)]
+            state_part = [float(2 * p["tol"][m, j] + p["W"][m, 0, j] @ np.abs(xi)) for j in range(N_G)]
             one_period = flows[m][-1]
+            du_max = 0.0
             for k, u in enumerate(u_seq):
+                du_max = max(du_max, abs(u - u_seq[0]))
                 if k < 64 or k % 61 == 0 or k == BLOCK - 1:  # every period is propagated; these are checked
                     for j in range(N_G):
                         if p["g_on"][m, j]:
                             dev, _ = _deviation(p, m, j, flows[m], x, float(u))
-                            assert dev <= bounds[j], (m, j, k, dev, bounds[j])
+                            assert dev <= bounds[j], (m, j, k, dev, bounds[j])  # any |u| <= u_max
+                            scaled = state_part[j] + p["Uv"][m, j] * du_max  # the generic fast path's bound
+                            assert dev <= scaled, (m, j, k, dev, scaled)
                 x = (one_period @ np.r_[x, u])[:6]
 
 
@@ -152,6 +157,8 @@ def test_block_bound_under_an_adversarial_input(case, Ts):
     for u in u_seq:
         x = (flows[-1] @ np.r_[x, u])[:6]
     dev, _ = _deviation(p, m, 0, flows, x, 0.0)  # period n, held input 0 (= the reference: no jump term)
-    bound = float(p["U"][m, 0])  # xi = 0 at the start (equilibrium for u = 0)
+    # xi = 0 at the start (the equilibrium for u = 0) and |du| <= u_max: the bound is Uv u_max (+ rounding)
+    bound = float(p["Uv"][m, 0] * p["u_max"] + 2 * p["tol"][m, 0])
     assert dev >= 0.9 * per_t[t_star] * p["u_max"]  # the adversary did reach its target
     assert dev <= bound, (dev, bound)
+    assert dev >= 0.3 * bound  # and the bound is not loose by more than the lags the adversary left out

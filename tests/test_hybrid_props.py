@@ -78,19 +78,27 @@ def test_step_and_step_cached_agree_bit_for_bit():
         assert len(ref["event_t_s"]) >= 2
 
 
-@pytest.mark.parametrize("gripper", [Gripper(), Gripper(L_a=0.24e-3), Gripper(L_a=0.24e-3, i_max=5.0),
-                                     Gripper(i_max=5.0)], ids=["plain", "L_a", "L_a,limit", "limit"])
-def test_fast_path_and_slow_path_agree_bit_for_bit(gripper):
+@pytest.mark.parametrize(
+    ("gripper", "workpiece", "Ts"),
+    [(Gripper(), Workpiece(k_w=2e3, b_w=300.0, m_w=0.05), 1e-4),
+     (Gripper(L_a=0.24e-3), Workpiece(k_w=2e3, b_w=300.0, m_w=0.05), 1e-4),
+     (Gripper(L_a=0.24e-3, i_max=5.0), Workpiece(k_w=2e3, b_w=300.0, m_w=0.05), 1e-4),
+     (Gripper(i_max=5.0), Workpiece(k_w=2e3, b_w=300.0, m_w=0.05), 1e-4),
+     # at 1 ms the force of a heavy soft part stays below the worst-case bound: the tracked regime
+     (Gripper(), Workpiece(k_w=100.0, b_w=100.0, m_w=1.0), 1e-3)],
+    ids=["plain", "L_a", "L_a,limit", "limit", "tracked"])
+def test_fast_path_and_slow_path_agree_bit_for_bit(gripper, workpiece, Ts):
     # With every no-event bound disabled (U = inf), each period takes the slow path: dyadic certification and
     # event location. A period without an event must still end with the very bits of the fast path.
     rng = np.random.default_rng(11)
-    u = random_input(rng, 3000)
-    p = hybrid.build(gripper, Workpiece(k_w=2e3, b_w=300.0, m_w=0.05), 0.003, 1e-4)
+    u = random_input(rng, 3000 if Ts == 1e-4 else 800)
+    p = hybrid.build(gripper, workpiece, 0.003, Ts)
     fast = hybrid.simulate(p, u)
     arr = np.empty(1, dtype=p.dtype)
     arr[0] = p
     slow_p = arr[0]
     slow_p["U"][:] = np.inf
+    slow_p["Uv"][:] = np.inf
     slow = hybrid.simulate(slow_p, u)
     assert np.array_equal(_bits(fast["x"]), _bits(slow["x"]))
     assert np.array_equal(_bits(fast["force_N"]), _bits(slow["force_N"]))

@@ -157,8 +157,9 @@ def mode_bounds(A: np.ndarray, b: np.ndarray, G: np.ndarray, on: np.ndarray, tol
     mu = np.zeros(N_X)
     W = np.zeros((N_LEV, N_G, N_X))
     U = np.zeros(N_G)
+    Uv = np.zeros(N_G)
     if nR == 0:
-        return {"Mx": Mx, "mu": mu, "W": W, "U": U}
+        return {"Mx": Mx, "mu": mu, "W": W, "U": U, "Uv": Uv}
     A_RR = A[np.ix_(R, R)]
     S_u = -np.linalg.solve(A_RR, b[R])
     S_K = -np.linalg.solve(A_RR, A[np.ix_(R, K)]) if K else np.zeros((nR, 0))
@@ -199,8 +200,9 @@ def mode_bounds(A: np.ndarray, b: np.ndarray, G: np.ndarray, on: np.ndarray, tol
                 d_re, d_im, lip = _pair_dip(lam, a_re, a_im, float(h[0]), s_grid)
                 D[:, idx[0]], D[:, idx[1]] = d_re, d_im
                 lips.append((idx, lip))
-        U[j] = 2.0 * u_max * _input_term(D, lips, lags, beta, W[0, j, :nR], blocks, h[0]) + 2.0 * tol[j]
-    return {"Mx": Mx, "mu": mu, "W": W, "U": U}
+        Uv[j] = _input_term(D, lips, lags, beta, W[0, j, :nR], blocks, h[0])
+        U[j] = 2.0 * u_max * Uv[j] + 2.0 * tol[j]
+    return {"Mx": Mx, "mu": mu, "W": W, "U": U, "Uv": Uv}
 
 
 def _fallback(A: np.ndarray, G: np.ndarray, on: np.ndarray, h: np.ndarray, R: list[int], N: list[int],
@@ -235,4 +237,4 @@ def _fallback(A: np.ndarray, G: np.ndarray, on: np.ndarray, h: np.ndarray, R: li
             slope = hl * nrm * np.abs(G[j, dyn]).sum() * np.abs(traj).max() + np.abs(f[-1] - f[0])
             W[lev, j, :nR] = np.abs(d).max(axis=0) + 0.5 / (_NGRID - 1) * slope
     U = np.full(N_G, np.inf)  # never the fast path
-    return {"Mx": Mx, "mu": mu, "W": W, "U": U}
+    return {"Mx": Mx, "mu": mu, "W": W, "U": U, "Uv": U.copy()}

@@ -118,7 +118,7 @@ def build(gripper: Gripper, workpiece: Workpiece, gap_m: float, sample_period_s:
         p["G"][m], p["gu"][m], p["g0"][m] = gd["G"], gd["gu"], gd["g0"]
         p["g_on"][m], p["g_kind"][m], p["tol"][m] = gd["on"], gd["kind"], gd["tol"]
         bd = mode_bounds(A, b, gd["G"], gd["on"], gd["tol"], p["Ad"][m, 0], p["Bd"][m, 0], h, u_max)
-        p["Mx"][m], p["mu"][m], p["W"][m], p["U"][m] = bd["Mx"], bd["mu"], bd["W"], bd["U"]
+        p["Mx"][m], p["mu"][m], p["W"][m], p["U"][m], p["Uv"][m] = bd["Mx"], bd["mu"], bd["W"], bd["U"], bd["Uv"]
     return p
 
 

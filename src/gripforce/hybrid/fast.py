@@ -16,7 +16,9 @@ def fast_generic(p: np.void, s: np.void, m: int, x0: float, x1: float, x2: float
     """``(proved, x')``: the state after one period in mode ``m``, and whether the bound proves no event.
 
     The guard values at the end go to ``s.gn``. A guard that depends on the input is also checked at the
-    start of the period under the new input (the held input changed there).
+    start of the period under the new input (the held input changed there). The bound's input term is
+    ``Uv`` times the largest ``|u - u_ref|`` met in the block so far (the history term sums at most that
+    per lag), so slowly varying inputs keep the fast path where the worst case ``2 u_max`` would not.
     """
     A = p.Ad
     B = p.Bd
@@ -34,11 +36,13 @@ def fast_generic(p: np.void, s: np.void, m: int, x0: float, x1: float, x2: float
           + A[m, 0, 5, 4] * x4 + A[m, 0, 5, 5] * x5)
     G = p.G
     du = u - s.u
+    # the input term for the largest input change met since the bound was computed, not the worst case
+    du_max = max(s.du_max, abs(u - s.u_ref))
     proved = True
     for j in range(3):
         gj = (p.g0[m, j] + p.gu[m, j] * u + G[m, j, 0] * n0 + G[m, j, 1] * n1 + G[m, j, 2] * n2 + G[m, j, 3] * n3
               + G[m, j, 4] * n4 + G[m, j, 5] * n5)
-        b = s.bound[j]
+        b = s.bound_x[j] + p.Uv[m, j] * du_max
         proved = proved and gj > b and s.gv[j] + p.gu[m, j] * du > b
         s.gn[j] = gj
     return proved, n0, n1, n2, n3, n4, n5

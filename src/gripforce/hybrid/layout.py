@@ -122,7 +122,8 @@ PARAM_DTYPE = np.dtype(
         ("Mx", np.float64, (N_MODES, N_X, N_X)),  # modal coordinates xi = Mx x - mu u (bounds.py)
         ("mu", np.float64, (N_MODES, N_X)),
         ("W", np.float64, (N_MODES, N_LEV, N_G, N_X)),  # dip weights per level, guard, modal coordinate
-        ("U", np.float64, (N_MODES, N_G)),  # input and rounding term of the BLOCK-period bound
+        ("U", np.float64, (N_MODES, N_G)),  # input and rounding term of the BLOCK-period bound, |du| <= 2 u_max
+        ("Uv", np.float64, (N_MODES, N_G)),  # its input part per volt of |du| (the generic fast path scales it)
     ]
 )
 
@@ -137,7 +138,10 @@ STATE_DTYPE = np.dtype(
         ("F", np.float64),  # sensor force output [N], >= 0
         ("quiet", np.int64),  # periods left on the bound: > 0 today's plant, < 0 generic, 0 none (slow path)
         ("fast", np.int64),  # which fast path the bound serves: FAST_SIMPLE, FAST_GENERIC or FAST_NONE
-        ("bound", np.float64, (N_G,)),  # no-event bound per guard (bounds.py)
+        ("bound", np.float64, (N_G,)),  # no-event bound per guard for any |u| <= u_max (bounds.py)
+        ("bound_x", np.float64, (N_G,)),  # its state and rounding part (the generic path adds Uv * du_max)
+        ("u_ref", np.float64),  # the held input when the bound was computed [V]
+        ("du_max", np.float64),  # the largest |u - u_ref| since [V]
         ("n_ev", np.int64),  # events in the last period (may exceed N_EV_REC)
         ("ev_t", np.float64, (N_EV_REC,)),  # their times from the start of that period [s]
         ("ev_kind", np.int64, (N_EV_REC,)),

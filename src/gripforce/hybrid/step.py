@@ -35,9 +35,10 @@ __all__ = ["step", "step_cached"]
 def _refresh(p: np.void, s: np.void, u: float) -> None:
     """The no-event bound for the next ``BLOCK`` periods from the current state, with ``u`` as reference.
 
-    ``s.quiet`` becomes ``BLOCK`` for today's plant (FAST_SIMPLE), ``-BLOCK`` for the generic fast path,
-    or 0 (no fast path: the slow path next period) if the mode has none or a guard does not clear its
-    bound already now; the fast path then checks the end of each period alone.
+    ``s.quiet`` becomes ``BLOCK`` (today's plant, force above the worst-case bound: one comparison per
+    period), ``-BLOCK`` (the bound tracks the largest input change met: today's plant near its bound, and the
+    generic fast path), or 0 (no fast path: the slow path next period) if the mode has none or a guard does
+    not clear its bound already now. The fast path then checks the end of each period alone.
     """
     m = s.mode
     s.quiet = 0
@@ -50,14 +51,20 @@ def _refresh(p: np.void, s: np.void, u: float) -> None:
         return
     guards_into(p, m, s.x, u, s.gv)  # from the state itself, in case it was set by hand
     modal_into(p, m, s.x, u, s.xi)
+    s.u_ref = u
+    s.du_max = 0.0
     for j in range(N_G):
         if p.g_on[m, j] != 0:
+            s.bound_x[j] = 2.0 * p.tol[m, j] + dip_bound(p, m, 0, j, s.xi)
             s.bound[j] = p.U[m, j] + dip_bound(p, m, 0, j, s.xi)
-            if not s.gv[j] > s.bound[j]:
+            if not s.gv[j] > s.bound_x[j]:
                 return
         else:
+            s.bound_x[j] = 0.0
             s.bound[j] = 0.0
-    s.quiet = BLOCK if s.fast == FAST_SIMPLE else -BLOCK
+    # Today's plant takes the cheapest check (the worst-case input term) when its force clears it, and the
+    # tracked one (input term for the largest input change met) otherwise; the generic path always tracks.
+    s.quiet = BLOCK if s.fast == FAST_SIMPLE and s.gv[0] > s.bound[0] else -BLOCK
 
 
 @numba.njit(cache=True)
@@ -152,6 +159,43 @@ def _finish_slow(p: np.void, s: np.void, u: float) -> None:
 
 
 @numba.njit(cache=True, inline="always")
+def _zoh4_regs(p: np.void, x0: float, x1: float, x2: float, x3: float, u: float
+               ) -> tuple[float, float, float, float, float]:
+    """Today's plant (engine.run_case) operation for operation: the ZOH product and the force ``C x'``."""
+    n0 = p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x0 + p.Ad[1, 0, 0, 1] * x1 + p.Ad[1, 0, 0, 2] * x2 + \
+        p.Ad[1, 0, 0, 3] * x3
+    n1 = p.Bd[1, 0, 1] * u + p.Ad[1, 0, 1, 0] * x0 + p.Ad[1, 0, 1, 1] * x1 + p.Ad[1, 0, 1, 2] * x2 + \
+        p.Ad[1, 0, 1, 3] * x3
+    n2 = p.Bd[1, 0, 2] * u + p.Ad[1, 0, 2, 0] * x0 + p.Ad[1, 0, 2, 1] * x1 + p.Ad[1, 0, 2, 2] * x2 + \
+        p.Ad[1, 0, 2, 3] * x3
+    n3 = p.Bd[1, 0, 3] * u + p.Ad[1, 0, 3, 0] * x0 + p.Ad[1, 0, 3, 1] * x1 + p.Ad[1, 0, 3, 2] * x2 + \
+        p.Ad[1, 0, 3, 3] * x3
+    return n0, n1, n2, n3, p.C[0] * n0 + p.C[1] * n1 + p.C[2] * n2 + p.C[3] * n3
+
+
+@numba.njit(cache=True)
+def _tracked_simple(p: np.void, s: np.void, u: float) -> bool:
+    """Today's plant under the tracked bound (out of line: it serves the rare periods near the bound)."""
+    x = s.x
+    n0, n1, n2, n3, f1 = _zoh4_regs(p, x[0], x[1], x[2], x[3], u)
+    du_max = max(s.du_max, abs(u - s.u_ref))
+    b = s.bound_x[0] + p.Uv[1, 0] * du_max
+    if not (f1 > b and s.F > b):  # this bound grows with du_max, so the start is checked again
+        return False
+    x[0] = n0
+    x[1] = n1
+    x[2] = n2
+    x[3] = n3
+    s.F = f1
+    s.u = u
+    s.du_max = du_max
+    s.quiet += 1
+    if s.quiet == 0:
+        _refresh(p, s, u)
+    return True
+
+
+@numba.njit(cache=True, inline="always")
 def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
                 u: float) -> tuple[float, float, float, float, float, float]:
     """:func:`step` for loops that keep the state ``s.x`` in scalar locals; returns the new ``s.x``.
@@ -165,16 +209,7 @@ def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: flo
     s.n_ev = 0
     q = s.quiet
     if q > 0:
-        # Today's plant (engine.run_case), operation for operation.
-        n0 = p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x0 + p.Ad[1, 0, 0, 1] * x1 + p.Ad[1, 0, 0, 2] * x2 + \
-            p.Ad[1, 0, 0, 3] * x3
-        n1 = p.Bd[1, 0, 1] * u + p.Ad[1, 0, 1, 0] * x0 + p.Ad[1, 0, 1, 1] * x1 + p.Ad[1, 0, 1, 2] * x2 + \
-            p.Ad[1, 0, 1, 3] * x3
-        n2 = p.Bd[1, 0, 2] * u + p.Ad[1, 0, 2, 0] * x0 + p.Ad[1, 0, 2, 1] * x1 + p.Ad[1, 0, 2, 2] * x2 + \
-            p.Ad[1, 0, 2, 3] * x3
-        n3 = p.Bd[1, 0, 3] * u + p.Ad[1, 0, 3, 0] * x0 + p.Ad[1, 0, 3, 1] * x1 + p.Ad[1, 0, 3, 2] * x2 + \
-            p.Ad[1, 0, 3, 3] * x3
-        f1 = p.C[0] * n0 + p.C[1] * n1 + p.C[2] * n2 + p.C[3] * n3
+        n0, n1, n2, n3, f1 = _zoh4_regs(p, x0, x1, x2, x3, u)
         if f1 > s.bound[0]:  # the start cleared it too (the previous period, or _refresh)
             x = s.x
             x[0] = n0
@@ -187,6 +222,10 @@ def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: flo
             if q == 1:
                 _refresh(p, s, u)
             return n0, n1, n2, n3, x4, x5
+    elif q < 0 and s.fast == FAST_SIMPLE:
+        if _tracked_simple(p, s, u):
+            x = s.x
+            return x[0], x[1], x[2], x[3], x4, x5
     elif q < 0:
         m = s.mode
         proved, n0, n1, n2, n3, n4, n5 = fast_generic(p, s, m, x0, x1, x2, x3, x4, x5, u)
@@ -204,6 +243,7 @@ def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: flo
             s.gv[2] = s.gn[2]
             s.F = g0 if (m & 1) == 1 and g0 > 0.0 else 0.0
             s.u = u
+            s.du_max = max(s.du_max, abs(u - s.u_ref))
             s.quiet = q + 1
             if q == -1:
                 _refresh(p, s, u)
