@@ -76,7 +76,7 @@ def test_current_limit_with_inductance():
     out = _compare(Gripper(L_a=LA, i_max=IMAX), HARD, 0.002, 1e-4, u)
     names = {name for _, name in out["ref"].events}
     assert {"limit+", "limit-", "limit off", "touch", "release"} <= names
-    assert np.abs(out["mine"]["current_A"]).max() <= IMAX * (1 + 1e-12)
+    assert np.abs(out["mine"]["current_A"]).max() <= IMAX  # never past the limit, not even by its hysteresis
     assert np.abs(out["mine"]["current_A"] - out["ref"].current).max() <= 1e-9
 
 
@@ -86,6 +86,7 @@ def test_current_limit_without_inductance():
     out = _compare(Gripper(i_max=IMAX), HARD, 0.002, 1e-4, u)
     t_on = [t for t, name in out["ref"].events if name == "limit+"]
     assert t_on[0] == 0.0
+    assert np.abs(out["mine"]["current_A"]).max() <= IMAX
     assert np.abs(out["mine"]["current_A"] - out["ref"].current).max() <= 1e-9
 
 

@@ -24,11 +24,17 @@ def current(p: np.void, s: np.void) -> float:
     """Armature current i [A] at the end of the period.
 
     A state when ``L_a > 0`` (and ``+-i_max`` at a limit); with ``L_a = 0`` it is algebraic,
-    ``(A_m u - k_e (n/r) v_r) / R_a`` for the held command ``u`` of the period, or ``+-i_max``.
+    ``(A_m u - k_e (n/r) v_r) / R_a`` for the held command ``u`` of the period, or ``+-i_max``. With a limit
+    the output is clipped to ``+-i_max``: just before the limit engages the current can sit up to its
+    hysteresis (``TOL_CURRENT_A``, or ``TOL_VOLTAGE_V / R_a``) past it, as the force can sit just below 0.
     """
     if p.has_L != 0 or (s.mode >> 1) != 0:
-        return s.x[5]
-    return (p.A_m * s.u - p.kv * s.x[2]) / p.R_a
+        i = s.x[5]
+    else:
+        i = (p.A_m * s.u - p.kv * s.x[2]) / p.R_a
+    if p.has_limit != 0:
+        i = min(max(i, -p.i_max), p.i_max)
+    return i
 
 
 @numba.njit(cache=True)
