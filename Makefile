@@ -18,8 +18,6 @@ demo: $(STAMP)
 	$(BIN)/gripforce reproduce --out out
 
 test: $(STAMP)
-	@# numba caches do not notice edits to callee modules: start from fresh compiled code
-	find src -name "*.nb[ic]" -delete
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/python -m pytest -q
 
