@@ -2,7 +2,9 @@
 
 Exit status: 0 when the sweep ran, also when a ``--max-*`` threshold fails (the summary then prints FAIL lines
 and ``overall: FAIL``); 1 for a failed threshold only with ``--strict``; 2 for a usage error (bad range, bad
-file, unwritable ``--out``, a ``--resume`` on a different sweep, an unreachable ``--scheduler``).
+file, unwritable ``--out``, a ``--resume`` on a different sweep or other gripforce code, an unreachable
+``--scheduler``) and for a run that cannot finish but that ``--resume`` will (``--out`` locked by another run, a
+full disk, a lost Dask scheduler or every worker lost).
 """
 
 from __future__ import annotations
@@ -113,7 +115,7 @@ def _warn_outside_box(spec: Any, box: Any) -> None:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from gripforce.scenario import check_writable_dir
-    from gripforce.sweep import format_summary, sweep
+    from gripforce.sweep import OutputLock, format_summary, sweep
 
     if args.workers is not None and args.scheduler is not None:
         raise UsageError("--workers and --scheduler are exclusive")
@@ -136,12 +138,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"gripforce sweep: {spec.n_cases} cases ({', '.join(f'{c} {n}' for c, n in spec.block_sizes().items())})"
               f" -> {out}", file=sys.stderr)
-    res = sweep(spec=spec, out=out, chunk_size=args.chunk_size, resume=args.resume, workers=args.workers,
-                scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout, save_traces=args.save_traces,
-                progress=progress, log=lambda m: print(f"gripforce sweep: {m}", file=sys.stderr))
-    figures: list[str] = []
-    if not args.no_plots:
-        figures = _plots(res, out)
+    with OutputLock(out):  # held through the heatmaps too: they are files of --out
+        res = sweep(spec=spec, out=out, chunk_size=args.chunk_size, resume=args.resume, workers=args.workers,
+                    scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout,
+                    save_traces=args.save_traces, progress=progress,
+                    log=lambda m: print(f"gripforce sweep: {m}", file=sys.stderr))
+        figures: list[str] = []
+        if not args.no_plots:
+            figures = _plots(res, out)
     summ = res.summary(thresholds)
     timing = res.manifest.get("timing", {})
     if args.json:
@@ -171,7 +175,11 @@ def _plots(res: Any, out: Path) -> list[str]:
     paths = []
     for metric in HEATMAP_METRICS:
         p = out / f"heatmap_{metric}.png"
-        plot_heatmap(df, metric, p)
+        try:
+            plot_heatmap(df, metric, p)
+        except OSError as exc:  # a full disk after the results: they are complete, only the figure is missing
+            raise UsageError(f"cannot write {str(p)!r}: {exc.strerror or exc}; results.parquet is complete "
+                             f"(--no-plots skips the heatmaps)") from None
         paths.append(str(p))
     return paths
 
@@ -201,12 +209,14 @@ def register(sub: Any) -> None:
     g.add_argument("--noise-std", type=_float, metavar="N", help="sensor noise standard deviation [N]")
     g = p.add_argument_group("execution")
     g.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    g.add_argument("--resume", action="store_true", help="keep the chunks already in --out (same sweep only)")
+    g.add_argument("--resume", action="store_true",
+                   help="keep the chunks already in --out that verify against the manifest, recompute the others "
+                        "(same sweep and same gripforce code only)")
     g.add_argument("--chunk-size", type=_int, metavar="N", help="cases per kernel call and Parquet part (256)")
     g.add_argument("--workers", type=_int, metavar="N", help="run on a Dask LocalCluster of N processes")
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster")
     g.add_argument("--scheduler-timeout", type=_float, default=10.0, metavar="S",
-                   help="seconds to reach the scheduler (10)")
+                   help="seconds to reach the scheduler, and to wait for a worker when none is left (10)")
     g.add_argument("--save-traces", type=_int, default=0, metavar="K",
                    help="keep the traces of the first K cases of each controller")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
