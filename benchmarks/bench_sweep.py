@@ -8,9 +8,10 @@ controller vss-ao with the physical estimator, noise-free, Monte Carlo workpiece
     python benchmarks/bench_sweep.py --profile            # where the time of one chunk goes
 
 End to end means what ``gripforce sweep`` does: build the scenarios, discretise the plants, run the compiled
-kernel, write the Parquet parts atomically and assemble results.parquet. Figures are wall-clock time; the CPU
-time and the load average are printed too, because the machine (2 cores) may be shared. Delete stale numba
-caches first if anything under src/ changed: ``find src -name '*.nb[ic]' -delete``.
+kernel, write the Parquet parts atomically with their SHA-256 records, and assemble results.parquet from verified
+parts. Figures are wall-clock time; the CPU time and the load average are printed too, because the machine (2
+cores) may be shared. The compiled code is keyed to the package source, so it is never stale; the first run
+after an edit compiles (the warm-up runs absorb it).
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ def _child(n: int, out: str) -> None:
 
 def _profile() -> None:
     """Time the stages of one 256-case chunk, and the kernel with and without the estimator or noise."""
-    from gripforce.simulate import Scenario, Sensor, pack_cases, protocol_arrays, simulate_batch
+    from gripforce.simulate import Scenario, Sensor, pack_batch, protocol_arrays, simulate_batch
     from gripforce.sweep import SweepSpec, run_chunk
 
     n = 256
@@ -89,10 +90,10 @@ def _profile() -> None:
     t = time.perf_counter()
     scs = [spec.scenario(0, j) for j in range(n)]
     t_sc = time.perf_counter() - t
+    pa = protocol_arrays(scs[0].protocol, scs[0].sample_period_s)
     t = time.perf_counter()
-    pack_cases(scs)
+    pack_batch(scs, pa)
     t_pack = time.perf_counter() - t
-    protocol_arrays(scs[0].protocol, scs[0].sample_period_s)
     t = time.perf_counter()
     simulate_batch(scs, seed=1)
     t_batch = time.perf_counter() - t

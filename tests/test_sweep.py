@@ -459,7 +459,7 @@ def test_core_does_not_import_matplotlib():
 def test_out_dir_layout(tmp_path):
     r = sweep(k_w="100:1000:2", b_w="100:100:1", out=tmp_path / "o")
     names = sorted(p.name for p in (tmp_path / "o").iterdir())
-    assert names == ["manifest.json", "parts", "results.parquet"]
+    assert names == ["manifest.json", "parts", "results.parquet", "sweep.lock"]  # the lock file stays (lock.py)
     assert Path(r.out_dir) == tmp_path / "o"
 
 

@@ -134,6 +134,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for metric, v in thresholds.items():
         if not (math.isfinite(v) and v >= 0):
             raise UsageError(f"threshold for {metric} must be a finite number >= 0, got {v!r}")
+    if args.workers is not None or args.scheduler is not None:
+        _no_library_tracebacks()
     progress = (not args.quiet) and sys.stderr.isatty()
     if not args.quiet:
         print(f"gripforce sweep: {spec.n_cases} cases ({', '.join(f'{c} {n}' for c, n in spec.block_sizes().items())})"
@@ -161,6 +163,34 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.strict and not summ["pass"]:
         return 1
     return 0
+
+
+def _no_library_tracebacks() -> None:
+    """Let Dask (and the libraries it logs for) log one line per record, without tracebacks: when a worker or
+    the scheduler is lost, their internal errors are logged with tracebacks, while the sweep reports the loss
+    itself, in one line, with exit status 2."""
+    import logging
+
+    try:
+        import distributed  # noqa: F401 - its import installs the log handler to filter
+    except ImportError:  # the sweep reports the missing extra
+        return
+
+    class _OneLine(logging.Filter):
+        def filter(self, record: logging.LogRecord) -> bool:
+            record.exc_info = None
+            record.exc_text = None
+            record.stack_info = None
+            return True
+
+    # asyncio reports, at exit, the gathers that a lost worker left unfinished: noise after the sweep's message
+    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+    f = _OneLine()
+    for name in ("", "distributed", "tornado", "bokeh", "asyncio"):
+        for h in logging.getLogger(name).handlers:
+            h.addFilter(f)
+    if logging.lastResort is not None:
+        logging.lastResort.addFilter(f)
 
 
 def _plots(res: Any, out: Path) -> list[str]:

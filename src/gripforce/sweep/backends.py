@@ -16,6 +16,7 @@ import os
 import pickle
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import CancelledError
 from typing import Any
 
 from gripforce.errors import ConfigError
@@ -180,38 +181,54 @@ def run_dask(spec: SweepSpec, todo: Sequence[Chunk], traces_for: Callable[[Chunk
             done, _ = distributed.wait(list(pending), timeout=_POLL_S, return_when="FIRST_COMPLETED")
         except TimeoutError:
             done = set()
+        except CancelledError:  # futures cancelled under us: the scheduler is lost, or they were cancelled
+            done = {f for f in pending if f.done()}
         if client.status != "running":
             raise _lost(f"lost the connection to the Dask scheduler {info.get('scheduler', '')}".rstrip())
-        if not done:
-            if _n_workers(client) > 0:
-                idle_since = None
-            elif idle_since is None:
-                idle_since = time.monotonic()
-            elif time.monotonic() - idle_since > worker_timeout_s:
-                raise _lost(f"no Dask worker left for {worker_timeout_s:g} s")
-            continue
+        progressed = False
         for f in done:
             ch = pending.pop(f)
+            got = None
             if f.status == "finished":
-                table, tr, h = f.result()
-                f.release()
+                try:
+                    got = f.result(timeout=_POLL_S)
+                except TimeoutError:  # its data died with its worker and Dask computes it again: wait for that
+                    pending[f] = ch
+                    continue
+                except (OSError, CancelledError):  # the result cannot be fetched: a worker or the scheduler died
+                    got = None
+                else:
+                    f.release()
+            elif f.status == "error":
+                try:
+                    exc = f.exception(timeout=_POLL_S)
+                except (OSError, CancelledError):
+                    exc = None
+                if exc is not None and not isinstance(exc, (KilledWorker, OSError)):
+                    f.result()  # an error of the chunk itself (a bug, not a lost worker): raise it as it is
+            if got is not None:
+                table, tr, h = got
                 if h != source_hash:
                     raise ConfigError(f"a Dask worker runs other gripforce code (source hash {h[:12]}, this "
                                       f"client {source_hash[:12]}); install the same version on every worker")
                 on_done(ch, table, tr)
+                progressed = True
                 nxt = next(it, None)
                 if nxt is not None:
                     submit(nxt)
                 continue
-            exc = f.exception() if f.status == "error" else None
-            if exc is not None and not isinstance(exc, KilledWorker):
-                f.result()  # an error of the chunk itself (a bug, not a lost worker): raise it as it is
             if client.status != "running":
                 raise _lost(f"lost the connection to the Dask scheduler {info.get('scheduler', '')}".rstrip())
             tries[ch.id] = tries.get(ch.id, 0) + 1
             if tries[ch.id] > _RESUBMITS:
                 raise _lost(f"chunk {ch.id} lost its Dask worker {tries[ch.id]} times")
-            submit(ch)  # its workers died (KilledWorker) or it was cancelled: run it again
+            submit(ch)  # its workers died (KilledWorker), it was cancelled, or its result was lost: run it again
+        if progressed or _n_workers(client) > 0:
+            idle_since = None
+        elif idle_since is None:
+            idle_since = time.monotonic()
+        elif time.monotonic() - idle_since > worker_timeout_s:
+            raise _lost(f"no Dask worker left for {worker_timeout_s:g} s")
     return info
 
 

@@ -11,7 +11,7 @@ Layout of an output directory::
 
 A part's record is its file name, row count, case-id range and the SHA-256 of its bytes, taken from the bytes
 before they are written. Parquet pages carry no checksum, so a part is used only if its bytes hash to its
-record: a part that fails, or has no record (a run killed between the rename and the record), is recomputed.
+record: a part that fails, or has no record (a journal line cut by a full disk), is recomputed.
 The journal exists so that a record is durable as soon as its part is, without rewriting the manifest per
 part (which would cost time quadratic in the number of parts); the manifest absorbs it at the start and the
 end of each run.
@@ -234,7 +234,8 @@ class Store:
                                  f"rows), not {ch.case0}..{ch.case0 + ch.n - 1}")
         data = table_bytes(table)
         rec = part_record(ch, sha256_bytes(data))
-        self.write_atomic(self.parts / ch.file, data)
+        # The record first, then the part: a part that is visible always has its record (a kill in between
+        # leaves a record of a missing part, which costs nothing).
         line = (json.dumps(rec) + "\n").encode()
         try:
             if self._journal is None:
@@ -244,6 +245,7 @@ class Store:
             os.fsync(self._journal.fileno())
         except OSError as exc:
             raise _write_failed(self.journal_path, exc) from None
+        self.write_atomic(self.parts / ch.file, data)
         return rec
 
     def close(self) -> None:
