@@ -208,6 +208,7 @@ def _plots(res: Any, out: Path) -> list[str]:
         try:
             plot_heatmap(df, metric, p)
         except OSError as exc:  # a full disk after the results: they are complete, only the figure is missing
+            p.unlink(missing_ok=True)  # no truncated image left behind
             raise UsageError(f"cannot write {str(p)!r}: {exc.strerror or exc}; results.parquet is complete "
                              f"(--no-plots skips the heatmaps)") from None
         paths.append(str(p))
