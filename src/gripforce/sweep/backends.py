@@ -175,6 +175,7 @@ def run_dask(spec: SweepSpec, todo: Sequence[Chunk], traces_for: Callable[[Chunk
 
     for ch in itertools.islice(it, 2 * n_workers):  # a bounded window: memory stays bounded
         submit(ch)
+    fetch_s = max(_POLL_S, worker_timeout_s)  # a result on a live worker comes in ms; one on a dead one never
     idle_since: float | None = None
     while pending:
         try:
@@ -191,7 +192,7 @@ def run_dask(spec: SweepSpec, todo: Sequence[Chunk], traces_for: Callable[[Chunk
             got = None
             if f.status == "finished":
                 try:
-                    got = f.result(timeout=_POLL_S)
+                    got = f.result(timeout=fetch_s)
                 except TimeoutError:  # its data died with its worker and Dask computes it again: wait for that
                     pending[f] = ch
                     continue
@@ -201,7 +202,7 @@ def run_dask(spec: SweepSpec, todo: Sequence[Chunk], traces_for: Callable[[Chunk
                     f.release()
             elif f.status == "error":
                 try:
-                    exc = f.exception(timeout=_POLL_S)
+                    exc = f.exception(timeout=fetch_s)
                 except (OSError, CancelledError):
                     exc = None
                 if exc is not None and not isinstance(exc, (KilledWorker, OSError)):
