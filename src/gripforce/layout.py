@@ -84,7 +84,7 @@ def new_record(dtype: np.dtype, values: Mapping[str, Any] | None = None, *, fill
     Unknown names are an error, so a layout change cannot silently drop a value. It is a ``numpy.recarray``, so
     that plain Python (``NUMBA_DISABLE_JIT=1``) reads and writes its fields by attribute like numba does.
     """
-    rec = np.zeros(1, dtype=dtype).view(np.recarray)
+    rec = np.zeros(1, dtype=dtype)
     if fill != 0.0:
         for name in field_names(dtype):
             rec[name] = fill
@@ -92,7 +92,7 @@ def new_record(dtype: np.dtype, values: Mapping[str, Any] | None = None, *, fill
         if name not in dtype.names:
             raise KeyError(f"layout has no field {name!r}; fields: {', '.join(field_names(dtype))}")
         rec[name][0] = value
-    return rec
+    return rec.view(np.recarray)  # fields set on the plain array: a recarray's field access makes a view each time
 
 
 def to_dict(rec: np.ndarray) -> dict[str, float | list[Any]]:

@@ -46,8 +46,17 @@ def pack_algorithms(sc: Scenario) -> Packed:
 
 
 def _stack(records: Sequence[np.ndarray]) -> np.ndarray:
-    # A recarray, so that plain Python (NUMBA_DISABLE_JIT=1) reaches the fields by attribute like numba.
-    return (np.concatenate(records) if len(records) > 1 else records[0].copy()).view(np.recarray)
+    """One record array from one-element records of one layout (joined as bytes: np.concatenate promotes the
+    structured dtype field by field, 150 us a case). A recarray, so that plain Python (NUMBA_DISABLE_JIT=1)
+    reaches the fields by attribute like numba."""
+    dtype = records[0].dtype
+    data = b"".join(r.tobytes() for r in records)
+    return np.frombuffer(data, dtype=dtype).copy().view(np.recarray)
+
+
+def _timing(protocol: Any) -> tuple[Any, ...]:
+    # Everything of a protocol but its force level: what the cases of a batch share.
+    return tuple(getattr(protocol, f.name) for f in dataclasses.fields(protocol) if f.name != "force_N")
 
 
 def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index: np.ndarray | None = None,
@@ -62,12 +71,12 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
     first = scenarios[0]
     Ts = first.sample_period_s
     nc = len(scenarios)
-    shared = dataclasses.replace(first.protocol, force_N=1.0)
+    shared = _timing(first.protocol)
     plants: list[np.ndarray] = []
     packed: list[Packed] = []
     cache: dict[Any, Packed] = {}
     for sc in scenarios:
-        if (sc.controller, sc.estimator, sc.sample_period_s, dataclasses.replace(sc.protocol, force_N=1.0)) != (
+        if (sc.controller, sc.estimator, sc.sample_period_s, _timing(sc.protocol)) != (
                 first.controller, first.estimator, Ts, shared):
             raise ConfigError("a batch shares its controller, estimator, sample period and protocol timing")
         plants.append(pack_linear(sc.gripper, sc.workpiece, Ts))
