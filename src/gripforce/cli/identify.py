@@ -33,11 +33,56 @@ def _fmt(v: float | None, spec: str = ".6g") -> str:
     return format(v, spec)
 
 
+def _cmd_identify_log(args: argparse.Namespace, estimators: tuple[str, ...]) -> int:
+    from gripforce.identify import from_log
+    from gripforce.scenario import load_scenario
+
+    name = args.estimator or "physical"
+    if name not in estimators:
+        raise UsageError(f"--estimator must be one of {', '.join(estimators)}, got {name!r}")
+    gripper = config = None
+    if args.config:
+        sc = load_scenario(args.config)
+        gripper = sc.model_gripper or sc.gripper
+        config = sc.estimator_config if sc.estimator == name else None
+    res = from_log(args.log, estimator=name, gripper=gripper, config=config, start_s=args.start_s,
+                   stop_s=args.stop_s)
+    s = res.summary()
+    if args.json:
+        print_json(s)
+        return 0
+    print(f"gripforce identify: estimator {name} on the log {res.source} ({s['duration_s']:g} s from "
+          f"{s['window_s'][0]:g} s, Ts = {res.sample_period_s:g} s)")
+    if res.diverged:
+        print("  DIVERGED: the estimate became non-finite; no estimate is reported")
+        return 0
+    if s["k_w"] is not None:
+        print(f"  identified           k_w = {_fmt(s['k_w'])} +- {_fmt(s['k_w_stderr'], '.2g')} N/m, "
+              f"b_w = {_fmt(s['b_w'])} +- {_fmt(s['b_w_stderr'], '.2g')} N*s/m, "
+              f"m_w = {_fmt(s['m_w'])} +- {_fmt(s['m_w_stderr'], '.2g')} kg (standard errors)")
+    else:
+        rec = s["recovered_from_theta"]
+        print(f"  from theta-hat       k_w = {_fmt(rec['k_w'])} N/m, b_w = {_fmt(rec['b_w'])} N*s/m, "
+              f"m_w = {_fmt(rec['m_w'])} kg")
+    if s["workpiece_true"] is not None and s["k_w_rel_error"] is not None:
+        print(f"  against the log's    k_w error {_fmt(100 * s['k_w_rel_error'], '.3g')} %, "
+              f"b_w error {_fmt(100 * s['b_w_rel_error'], '.3g')} %")
+    if s["pinned_at_box_edge"]:
+        print(f"  warning: {', '.join(s['pinned_at_box_edge'])} pinned at the edge of the estimator's box: the "
+              "estimate is not trustworthy there")
+    if s["pre_contact_samples"]:
+        print(f"  warning: the window starts with {s['pre_contact_samples']} samples before contact (|F| <= 0.1 N):"
+              " they carry no information on the workpiece; use --start-s")
+    return 0
+
+
 def _cmd_identify(args: argparse.Namespace) -> int:
     from gripforce.estimators import names
     from gripforce.identify import identify
 
     ESTIMATORS = tuple(n for n in names() if n != "none")
+    if args.log:
+        return _cmd_identify_log(args, ESTIMATORS)
 
     check_plot_path(args.plot)
     for flag, value in (("--duration", args.duration), ("--ts", args.ts), ("--noise-std", args.noise_std)):
@@ -118,6 +163,10 @@ def register(sub: Any) -> None:
                    help="identification input: the spec's multisine (default) or a PRBS")
     p.add_argument("--excitation-file", metavar="FILE",
                    help="user-given input [V]: a text file with one value per sample (overrides --excitation)")
+    p.add_argument("--log", metavar="FILE", help="identify from a recorded log (CSV with its sidecar, or Parquet; "
+                   "docs/logs.md) instead of simulating")
+    p.add_argument("--start-s", type=_float, metavar="S", help="with --log: the window's start [s]")
+    p.add_argument("--stop-s", type=_float, metavar="S", help="with --log: the window's end [s]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="plot the estimates against the truth to this file")
     p.set_defaults(func=_cmd_identify)

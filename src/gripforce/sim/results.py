@@ -62,8 +62,24 @@ class SimulationResult:
 
         return plot_result(self, path, **options)
 
-    def save(self, out_dir: str | Path, formats: Sequence[str] = ("csv", "parquet")) -> list[Path]:
-        """Write the trace (CSV and/or Parquet), ``metrics.json`` and ``scenario.toml`` into ``out_dir``."""
+    def to_log(self, note: str = "") -> Any:
+        """The run as a recorded log (:class:`gripforce.logs.Log`, docs/logs.md): the measured force, the command
+        applied, and the finger position where the plant gives it; the gripper and workpiece in the metadata."""
+        from gripforce.logs import Log
+
+        n = self.steps
+        extra = {}
+        if "x_r_m" in self.signals:
+            extra["position_m"] = self.signals["x_r_m"][:n]
+        sc = self.scenario
+        return Log.from_samples(u_V=self.signals["u_V"][:n], force_N=self.signals["y_meas_N"][:n],
+                                sample_period_s=sc.sample_period_s, gripper=sc.gripper, workpiece=sc.workpiece,
+                                u_max_V=sc.simulation.u_max_V, note=note or f"gripforce simulate: {sc.controller} "
+                                f"with estimator {sc.estimator}", **extra)
+
+    def save(self, out_dir: str | Path, formats: Sequence[str] = ("csv", "parquet", "log")) -> list[Path]:
+        """Write the trace (CSV and/or Parquet), the log (``log.parquet``, docs/logs.md), ``metrics.json`` and
+        ``scenario.toml`` into ``out_dir``."""
         try:
             return self._save(Path(out_dir), formats)
         except OSError as exc:
@@ -92,6 +108,8 @@ class SimulationResult:
             p = d / "trace.parquet"
             pq.write_table(table, p)
             written.append(p)
+        if "log" in formats:
+            written += self.to_log().write(d / "log.parquet")
         p = d / "metrics.json"
         p.write_text(json.dumps({**json_safe(self.summary()), **meta}, indent=2, allow_nan=False) + "\n")
         written.append(p)

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numba
 import numpy as np
 
-from gripforce.errors import ParameterError
+from gripforce.errors import ConfigError, ParameterError
 from gripforce.layout import new_record
 from gripforce.scenario.types import Scenario
 from gripforce.sim import board
@@ -44,8 +47,9 @@ class Runner:
     FAULT_DIVERGED = board.FAULT_DIVERGED
     FAULT_OUTPUT = board.FAULT_OUTPUT
 
-    def __init__(self, scenario: Scenario | None = None) -> None:
+    def __init__(self, scenario: Scenario | None = None, *, record: bool = False) -> None:
         self.scenario = scenario if scenario is not None else Scenario()
+        self.record = bool(record)  # keep every accepted (force, voltage) pair for :meth:`log`
         self._packed = pack_algorithms(self.scenario)
         sim = self.scenario.simulation
         self.u_max_V = sim.u_max_V
@@ -56,6 +60,7 @@ class Runner:
     def reset(self) -> None:
         """Back to the initial estimator and controller state (estimates adapting, loop open, no fault)."""
         p = self._packed
+        self._samples: list[tuple[float, float]] = []
         self._bs = new_record(board.STATE)
         self._es, self._eo = p.es.copy(), p.eo.copy()
         self._cs, self._co = p.cs.copy(), p.co.copy()
@@ -74,15 +79,35 @@ class Runner:
         Returns the voltage applied (``u_V`` saturated, or the held one if the sample was rejected).
         """
         p = self._packed
-        return _observe(self._bp, self._bs, p.ep, self._es, self._eo, p.cp, self._cs, self._co,
-                        _real("y_measured_N", y_measured_N), _real("u_V", u_V))
+        y = _real("y_measured_N", y_measured_N)
+        u = _observe(self._bp, self._bs, p.ep, self._es, self._eo, p.cp, self._cs, self._co, y, _real("u_V", u_V))
+        if self.record and abs(y) <= self.y_bound_N and math.isfinite(u_V):  # a sample the board accepted
+            self._samples.append((y, u))
+        return u
 
     def step(self, y_measured_N: float, y_ref_N: float, y_ref_dot_N_per_s: float = 0.0) -> float:
         """One closed-loop sample; returns the saturated voltage [V] to hold until the next sample."""
         p = self._packed
-        return _step(self._bp, self._bs, p.ep, self._es, self._eo, p.cp, self._cs, self._co,
-                     _real("y_measured_N", y_measured_N), _real("y_ref_N", y_ref_N),
-                     _real("y_ref_dot_N_per_s", y_ref_dot_N_per_s))
+        y = _real("y_measured_N", y_measured_N)
+        yd = _real("y_ref_N", y_ref_N)
+        u = _step(self._bp, self._bs, p.ep, self._es, self._eo, p.cp, self._cs, self._co, y, yd,
+                  _real("y_ref_dot_N_per_s", y_ref_dot_N_per_s))
+        if self.record and abs(y) <= self.y_bound_N and abs(yd) <= self.y_bound_N:  # a sample the board accepted
+            self._samples.append((y, u))
+        return u
+
+    def log(self, note: str = "") -> Any:
+        """The samples since :meth:`reset` as a log (:class:`gripforce.logs.Log`); needs ``record=True``."""
+        from gripforce.logs import Log
+
+        if not self.record:
+            raise ConfigError("Runner(record=True) keeps the samples for a log")
+        if not self._samples:
+            raise ConfigError("no sample recorded since reset")
+        arr = np.array(self._samples)
+        sc = self.scenario
+        return Log.from_samples(u_V=arr[:, 1], force_N=arr[:, 0], sample_period_s=sc.sample_period_s,
+                                gripper=sc.gripper, u_max_V=self.u_max_V, note=note or "gripforce Runner")
 
     @property
     def status(self) -> int:
