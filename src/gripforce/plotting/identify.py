@@ -51,7 +51,7 @@ def plot_identification(result: Any, path: str | Path | None = None, *, format: 
     -------
     matplotlib.figure.Figure
     """
-    from gripforce.identify import _THETA_COLS, TOLERANCE
+    from gripforce.identify.experiment import _THETA_COLS, TOLERANCE
 
     t = result.time_s
     t_pos = np.where(t > 0, t, np.nan)  # t = 0 has no place on a log axis
