@@ -251,6 +251,43 @@ def test_reversal_counting_rule(u, n_rev):
     assert m["u_tv_V_per_s"] == pytest.approx(np.sum(np.abs(np.diff(u))) / (n * Ts), rel=1e-15)
 
 
+def test_round_off_on_a_flat_input_is_not_a_reversal():
+    """A PI output flat to 1e-11 V (round-off) has no reversal: every movement is below the 1 mV deadband."""
+    rng = np.random.default_rng(3)
+    u = 1.234 + 1e-11 * rng.standard_normal(N_U)
+    assert np.count_nonzero(np.diff(np.sign(np.diff(u[7000:])))) > 1000  # what the rule without deadband counted
+    assert _metrics_u(u)["u_reversals_per_s"] == 0.0
+
+
+@pytest.mark.parametrize(("amp_V", "expected"), [(0.4e-3, 0), (10e-3, 30)])
+def test_reversals_of_a_sine_against_its_extrema(amp_V, expected):
+    """A sine of 15 whole periods over the 0.3 s steady window, starting at phase 0.
+
+    Peak-to-peak 0.8 mV never moves back by more than the 1 mV deadband: no reversal. At 10 mV each of the
+    2 x 15 extrema inside the window (peaks at (j/2 + 1/4)/f) is followed by a move back of more than 1 mV
+    before the next one: 30 reversals, 100 per second.
+    """
+    f = 50.0
+    t = (np.arange(N_U) - 7000) * TS_U
+    u = 3.0 + amp_V * np.sin(2.0 * np.pi * f * t)
+    assert _metrics_u(u)["u_reversals_per_s"] == pytest.approx(expected / 0.3, rel=1e-12)
+
+
+def test_reversal_deadband_is_a_hysteresis():
+    """Jitter of +-0.4 mV (0.8 mV peak to peak) riding on steps of 5 mV: only the big direction changes count.
+
+    The sequence rises 3 steps, falls 3, rises 3 (with the jitter between steps): two reversals above
+    the deadband; without it the jitter gives a reversal at nearly every sample.
+    """
+    from gripforce.metrics import U_REVERSAL_DEADBAND_V, reversal_count
+
+    levels = np.array([0, 1, 2, 3, 2, 1, 0, 1, 2, 3], dtype=float) * 5e-3
+    jitter = np.array([0.0, 0.4e-3, 0.0, -0.4e-3])
+    u = (levels[:, None] + jitter[None, :]).ravel()
+    assert reversal_count(u, U_REVERSAL_DEADBAND_V) == 2
+    assert reversal_count(u, 0.0) == np.count_nonzero(np.diff(np.sign(np.diff(u))[np.diff(u) != 0]))
+
+
 # ----------------------------------------------------------------------------------------------------------
 # FFT-free HF RMS vs numpy.fft.rfft
 # ----------------------------------------------------------------------------------------------------------

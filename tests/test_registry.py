@@ -137,3 +137,35 @@ def test_a_plug_in_controller_runs_everywhere(p_controller, tmp_path, capsys):
     report = check_controller("p", workdir=tmp_path)  # runner = simulator = generated C
     assert "C = simulator (trapezoid)" in report
     assert main(["codegen", "--controller", "p", "--out", str(tmp_path / "c")]) == 0
+
+
+def test_an_installed_plug_in_registers_through_its_entry_point(tmp_path):
+    """A distribution declaring ``[gripforce.algorithms]`` is found by name, without an import by the user.
+
+    A fresh interpreter sees a fake installed distribution (a ``.dist-info`` with ``entry_points.txt``) whose entry
+    point is the P controller of tests/plugins; built-in names resolve without scanning the distributions.
+    """
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    dist = tmp_path / "gripforce_p-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: gripforce-p\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text("[gripforce.algorithms]\np = p_controller\n")
+    plugins = Path(__file__).parent / "plugins"
+    code = (
+        "import sys\n"
+        "from gripforce import registry\n"
+        "registry.get('controller', 'vss')\n"
+        "assert 'p_controller' not in sys.modules, 'a built-in name scanned the plug-ins'\n"
+        "spec = registry.get('controller', 'p')\n"
+        "assert spec.module == 'p_controller', spec.module\n"
+        "assert 'p' in registry.names('controller')\n"
+        "print('ok')\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(plugins), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"

@@ -106,6 +106,15 @@ def configure() -> None:
                 return None
             return self
 
+        def ensure_cache_path(self) -> None:
+            # numba creates a temporary file per function to test the directory; once per directory is enough
+            # (about 0.5 ms for each of the ~80 cached functions on every start).
+            path = self.get_cache_path()
+            if path not in _writable:
+                super().ensure_cache_path()
+                _writable.add(path)
+
+    _writable: set[str] = set()
     impl._locator_classes.insert(0, _SourceKeyedLocator)
 
 

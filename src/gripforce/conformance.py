@@ -66,7 +66,8 @@ def _check_pack(spec: registry.AlgorithmSpec, recs: tuple[np.ndarray, ...], layo
 def _check_no_allocation(name: str, probe: Any, *args: Any) -> None:
     """No allocation in the compiled probe (the step inlined into it); its Python wrapper is not looked at."""
     probe(*args)
-    ir = "\n".join(probe.inspect_llvm().values())
+    # Only this algorithm's specialisation: the probe also holds those compiled earlier for other algorithms.
+    ir = probe.inspect_llvm(tuple(numba.typeof(a) for a in args))
     body = re.findall(r"^define [^\n]*@(?!cpython|cfunc)[^\n]*_probe[^\n]*\{.*?^\}", ir, flags=re.M | re.S)
     if not body:
         raise _fail(name, "the compiled probe of its step was not found in the LLVM IR")

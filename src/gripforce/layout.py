@@ -16,6 +16,7 @@ changes.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import sys
@@ -39,11 +40,24 @@ the double one, so simulator results do not change): ``if SINGLE_PRECISION: ... 
 """
 
 
+@functools.cache
+def _file_hash(filename: str) -> str:
+    with open(filename, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()[:12]
+
+
 def _module_hash(depth: int) -> str:
+    # The defining file's bytes, read once per file: inspect.getmodule scans sys.modules (about 3 ms a call).
     frame = sys._getframe(depth + 1)
-    try:
-        source = inspect.getsource(inspect.getmodule(frame) or frame.f_code)
-    except (OSError, TypeError):  # interactive definitions: no file to key on
+    filename = frame.f_globals.get("__file__")
+    if filename:
+        try:
+            return _file_hash(filename)
+        except OSError:
+            pass
+    try:  # interactive definitions: no file to key on
+        source = inspect.getsource(frame.f_code)
+    except (OSError, TypeError):
         source = frame.f_code.co_filename
     return hashlib.sha256(source.encode()).hexdigest()[:12]
 

@@ -29,9 +29,11 @@ from gripforce.spectral import hf_rms_czt, hf_uses_fft
 __all__ = [
     "METRIC_NAMES",
     "N_METRICS",
+    "U_REVERSAL_DEADBAND_V",
     "force_metrics",
     "force_metrics_into",
     "hf_rms",
+    "reversal_count",
     "steady_window_start",
 ]
 
@@ -47,6 +49,11 @@ METRIC_NAMES: tuple[str, ...] = (
     "u_max_abs_V",
 )
 N_METRICS: int = 9  # == len(METRIC_NAMES); a plain int so compiled code can use it
+
+U_REVERSAL_DEADBAND_V: float = 1e-3
+"""Deadband of ``u_reversals_per_s`` [V]: a reversal counts once ``u`` has moved back by more than this from its
+last extreme. 1 mV is about one step of a 16-bit converter over +-24 V; movements below it cannot reach the
+motor, and without it floating-point round-off on a flat input (1e-11 V) counted as thousands of reversals."""
 
 # Rise-time limits of python-control's step_info (RiseTimeLimits default).
 _RISE_LO = 0.1
@@ -489,28 +496,55 @@ def _u_metrics(u: np.ndarray, ku: int, duration: float, out: np.ndarray) -> None
     # Total variation, reversals (steady window) and the largest |u| (whole window) into out[6:9].
     nu = u.size
     tv = 0.0
-    reversals = 0
-    last = 0  # sign of the last non-zero du; 0 = none yet
     for k in range(ku, nu - 1):
-        d = u[k + 1] - u[k]
-        tv += abs(d)
-        if d > 0.0:
-            sgn = 1
-        elif d < 0.0:
-            sgn = -1
-        else:
-            continue
-        if last != 0 and sgn != last:
-            reversals += 1
-        last = sgn
+        tv += abs(u[k + 1] - u[k])
     out[6] = tv / duration
-    out[7] = reversals / duration
+    out[7] = reversal_count(u[ku:], U_REVERSAL_DEADBAND_V) / duration
     umax = 0.0
     for k in range(nu):
         a = abs(u[k])
         if a > umax:
             umax = a
     out[8] = umax
+
+
+@numba.njit(cache=True)
+def reversal_count(u: np.ndarray, deadband: float) -> int:
+    """Direction changes of ``u`` that exceed ``deadband`` [V] (hysteresis on the running extreme).
+
+    The direction is set by the first move of more than ``deadband`` from ``u[0]``; afterwards the running
+    extreme in that direction is tracked and a reversal counts when ``u`` comes back from it by more than
+    ``deadband``. With ``deadband = 0`` this is the number of sign changes of the non-zero ``du``.
+    """
+    n = u.size
+    if n == 0:
+        return 0
+    extreme = u[0]
+    direction = 0
+    count = 0
+    for k in range(1, n):
+        x = u[k]
+        if direction > 0:
+            if x > extreme:
+                extreme = x
+            elif extreme - x > deadband:
+                count += 1
+                direction = -1
+                extreme = x
+        elif direction < 0:
+            if x < extreme:
+                extreme = x
+            elif x - extreme > deadband:
+                count += 1
+                direction = 1
+                extreme = x
+        elif x - extreme > deadband:
+            direction = 1
+            extreme = x
+        elif extreme - x > deadband:
+            direction = -1
+            extreme = x
+    return count
 
 
 def hf_window_needs_fft(n: int, Ts: float, steady_fraction: float, cutoff_Hz: float) -> bool:
@@ -561,8 +595,10 @@ def force_metrics(
     - ``u_hf_rms_V``: RMS of the DFT content of ``u`` above ``hf_cutoff_Hz`` (see :func:`hf_rms`) [V].
     - ``u_tv_V_per_s``: ``sum_k |u[k+1] - u[k]|`` over the ``ns - 1`` differences, divided by ``ns Ts``
       [V/s].
-    - ``u_reversals_per_s``: sign changes of ``du`` divided by ``ns Ts`` [1/s]. Zero ``du`` are skipped: the
-      sign of the last non-zero ``du`` is kept and each change of it counts once.
+    - ``u_reversals_per_s``: direction changes of ``u`` larger than :data:`U_REVERSAL_DEADBAND_V` (1 mV),
+      divided by ``ns Ts`` [1/s] (see :func:`reversal_count`): once ``u`` has moved one way by more than the
+      deadband, the running extreme is tracked and a reversal counts when ``u`` comes back from it by more than
+      the deadband. Steps above the deadband count as the sign changes of the non-zero ``du``.
 
     On the whole window: ``u_max_abs_V`` = ``max |u|`` [V].
 

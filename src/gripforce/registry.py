@@ -19,7 +19,6 @@ import dataclasses
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from typing import Any
 
 import numba
@@ -111,8 +110,10 @@ class AlgorithmSpec:
 
 
 _REGISTRY: dict[str, dict[str, AlgorithmSpec]] = {f: {} for f in FAMILIES}
-_BY_TYPE: dict[Any, AlgorithmSpec] = {}  # numba type of the parameter record -> spec
+_BY_DTYPE: dict[np.dtype, AlgorithmSpec] = {}  # parameter record layout -> spec
+_BY_TYPE: dict[Any, AlgorithmSpec] = {}  # its numba type -> spec, built on first dispatch (numba types cost ~4 ms)
 _LOADED = False
+_PLUGINS_LOADED = False
 
 
 def _check_dispatcher(obj: Any, what: str) -> None:
@@ -139,12 +140,14 @@ def register(spec: AlgorithmSpec) -> AlgorithmSpec:
     old = _REGISTRY[spec.family].get(spec.name)
     if old is not None and old.module != spec.module:
         raise ValueError(f"{spec.family} {spec.name!r} is already registered by {old.module}")
-    key = numba.from_dtype(spec.params)
-    other = _BY_TYPE.get(key)
+    other = _BY_DTYPE.get(spec.params)
     if other is not None and (other.family, other.name) != (spec.family, spec.name):
         raise ValueError(f"{spec.family} {spec.name!r} reuses the parameter layout of {other.family} {other.name!r}")
+    if old is not None:
+        _BY_DTYPE.pop(old.params, None)
     _REGISTRY[spec.family][spec.name] = spec
-    _BY_TYPE[key] = spec
+    _BY_DTYPE[spec.params] = spec
+    _BY_TYPE.clear()
     return spec
 
 
@@ -152,45 +155,56 @@ def unregister(family: str, name: str) -> AlgorithmSpec:
     """Remove a registered algorithm (plug-ins in tests; the built-ins come back only by re-import)."""
     spec = get(family, name)
     del _REGISTRY[family][name]
-    _BY_TYPE.pop(numba.from_dtype(spec.params), None)
+    _BY_DTYPE.pop(spec.params, None)
+    _BY_TYPE.clear()
     return spec
 
 
-def _load() -> None:
-    """Import the built-in algorithms, then any installed plug-ins (once)."""
-    global _LOADED
-    if _LOADED:
-        return
-    _LOADED = True
-    importlib.import_module("gripforce.estimators")
-    importlib.import_module("gripforce.controllers")
-    for ep in entry_points(group=_ENTRY_POINT_GROUP):
-        ep.load()
+def _load(*, plugins: bool = True) -> None:
+    """Import the built-in algorithms (once), then, if asked, any installed plug-ins (once)."""
+    global _LOADED, _PLUGINS_LOADED
+    if not _LOADED:
+        _LOADED = True
+        importlib.import_module("gripforce.estimators")
+        importlib.import_module("gripforce.controllers")
+    if plugins and not _PLUGINS_LOADED:
+        # Scanning the installed distributions costs ~60 ms (importlib.metadata included), so a built-in name
+        # never pays it: get() looks at the plug-ins only for a name the built-ins do not have.
+        from importlib.metadata import entry_points
+
+        _PLUGINS_LOADED = True
+        for ep in entry_points(group=_ENTRY_POINT_GROUP):
+            ep.load()
 
 
 def names(family: str) -> tuple[str, ...]:
-    """The registered names of a family, in registration order."""
+    """The registered names of a family (built-ins and installed plug-ins), in registration order."""
     _load()
     return tuple(_REGISTRY[family])
 
 
 def get(family: str, name: str) -> AlgorithmSpec:
     """The spec of a registered algorithm; :class:`ConfigError` naming the valid ones if unknown."""
-    _load()
     if not isinstance(name, str):
         raise ConfigError(f"{family} name must be a str, got {type(name).__name__}")
-    try:
-        return _REGISTRY[family][name]
-    except KeyError:
-        raise ConfigError(f"unknown {family} {name!r}; valid {family}s: {', '.join(_REGISTRY[family])}") from None
+    _load(plugins=False)
+    spec = _REGISTRY[family].get(name)
+    if spec is None:
+        _load()
+        spec = _REGISTRY[family].get(name)
+    if spec is None:
+        raise ConfigError(f"unknown {family} {name!r}; valid {family}s: {', '.join(_REGISTRY[family])}")
+    return spec
 
 
 def spec_of_record(dtype: np.dtype) -> AlgorithmSpec:
     """The algorithm whose parameter layout is ``dtype``."""
-    return _BY_TYPE[numba.from_dtype(dtype)]
+    return _BY_DTYPE[dtype]
 
 
 def _spec_of_type(typ: Any, family: str) -> AlgorithmSpec:
+    if not _BY_TYPE:
+        _BY_TYPE.update((numba.from_dtype(dt), sp) for dt, sp in _BY_DTYPE.items())
     spec = _BY_TYPE.get(typ)
     if spec is None or spec.family != family:
         raise TypeError(f"no registered {family} has the parameter record type {typ}")

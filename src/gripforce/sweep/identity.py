@@ -28,14 +28,14 @@ def kernel_identity() -> dict[str, Any]:
     """The code and settings that compute a sweep's numbers (see the module docstring)."""
     import gripforce
     from gripforce import _cache
-    from gripforce.metrics import METRIC_NAMES
+    from gripforce.metrics import METRIC_NAMES, U_REVERSAL_DEADBAND_V
     from gripforce.sim.engine import METRIC_OPTIONS, TERMINATIONS, TRACE_SIGNALS
 
     return {
         "gripforce_version": gripforce.__version__,
         "source_hash": _cache.source_hash(),
         "metric_options": {"steady_fraction": METRIC_OPTIONS[0], "hf_cutoff_Hz": METRIC_OPTIONS[1],
-                           "settling_band": METRIC_OPTIONS[2]},
+                           "settling_band": METRIC_OPTIONS[2], "u_reversal_deadband_V": U_REVERSAL_DEADBAND_V},
         "metric_names": list(METRIC_NAMES),
         "terminations": list(TERMINATIONS),
         "trace_signals": list(TRACE_SIGNALS),
