@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from gripforce.errors import ParameterError
-from gripforce.params import Gripper, Workpiece
+from gripforce.params import MAX_MAGNITUDE, MIN_MAGNITUDE, Gripper, Workpiece
 from gripforce.plant import impedance_tf
 
 __all__ = [
@@ -36,16 +36,26 @@ DEFAULT_LAMBDAS: tuple[float, float, float] = (5.0, 50.0, 500.0)
 """Default ``(lambda_2, lambda_3, lambda_4)`` [1/s] (spec §4.1)."""
 
 
+_LAMBDA_SEPARATION = 1e-9  # the closed form divides by the pairwise differences: keep them resolvable
+_LAMBDA_DOMAIN = (f"three distinct numbers in [{MIN_MAGNITUDE:g}, {MAX_MAGNITUDE:g}] 1/s, pairwise apart by at least "
+                  f"{_LAMBDA_SEPARATION:g} of the largest")
+
+
 def check_lambdas(lambdas: Sequence[float]) -> np.ndarray:
-    """Validate ``(lambda_2, lambda_3, lambda_4)``: three finite, positive, distinct values [1/s]."""
+    """Validate ``(lambda_2, lambda_3, lambda_4)``: three distinct values in the parameter magnitude band [1/s].
+
+    The closed form of spec §4.1 divides by products of the pairwise differences, so the values must also be
+    apart by a relative ``1e-9`` (``1e-300, 2e-300, 3e-300`` would divide by zero).
+    """
     try:
         lam = np.asarray([float(v) for v in lambdas], dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError("lambdas", lambdas, "three distinct positive numbers [1/s]") from None
-    if lam.shape != (3,) or not np.all(np.isfinite(lam)) or np.any(lam <= 0):
-        raise ParameterError("lambdas", list(lambdas), "three distinct positive numbers [1/s]")
-    if len(set(lam.tolist())) != 3:
-        raise ParameterError("lambdas", list(lambdas), "three distinct positive numbers [1/s]", "must be distinct")
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError("lambdas", lambdas, _LAMBDA_DOMAIN) from None
+    if lam.shape != (3,) or not np.all(np.isfinite(lam)) or np.any(lam < MIN_MAGNITUDE) or np.any(lam > MAX_MAGNITUDE):
+        raise ParameterError("lambdas", list(lambdas), _LAMBDA_DOMAIN)
+    gap = min(abs(lam[0] - lam[1]), abs(lam[0] - lam[2]), abs(lam[1] - lam[2]))
+    if gap < _LAMBDA_SEPARATION * float(lam.max()):
+        raise ParameterError("lambdas", list(lambdas), _LAMBDA_DOMAIN, "must be distinct")
     return lam
 
 

@@ -19,6 +19,8 @@ from gripforce.errors import ParameterError
 __all__ = [
     "HARD",
     "KNOWN_BOX",
+    "MAX_MAGNITUDE",
+    "MIN_MAGNITUDE",
     "SOFT",
     "Box",
     "Gripper",
@@ -32,22 +34,31 @@ __all__ = [
 
 _INF = math.inf
 
+# Every float parameter is 0 or of magnitude in [MIN_MAGNITUDE, MAX_MAGNITUDE] (on top of its own domain). The
+# quantities of this toolkit in SI units lie many decades inside (J_m ~ 1e-6 kg*m^2 to k_s ~ 1e5 N/m), while
+# products of four of them (the transfer function, the observer matrices) stay far from double-precision overflow
+# and underflow, and an expm of their matrices times Ts stays computable: the failures seen beyond (expm overflow
+# from about 1e36, ZeroDivisionError, math domain errors on subnormals) are then out of reach.
+MIN_MAGNITUDE = 1e-12
+MAX_MAGNITUDE = 1e12
+
 
 def param(
     default: float,
     unit: str,
     *,
     lo: float = 0.0,
-    hi: float = _INF,
+    hi: float = MAX_MAGNITUDE,
     lo_open: bool = True,
-    hi_open: bool = True,
+    hi_open: bool = False,
     doc: str = "",
     why_lo: str = "",
 ) -> Any:
     """A float dataclass field with a unit and a valid domain ``(lo, hi)``.
 
     ``lo_open``/``hi_open`` say whether the bound itself is excluded. ``why_lo`` explains, in error
-    messages, why the lower bound matters.
+    messages, why the lower bound matters. Non-zero values must also have a magnitude in
+    ``[MIN_MAGNITUDE, MAX_MAGNITUDE]`` (see the module constants), whatever ``lo`` and ``hi`` say.
     """
     return field(
         default=default,
@@ -79,11 +90,20 @@ def choice(default: str, choices: tuple[str, ...], doc: str = "") -> Any:
 
 
 def _domain_text(meta: Mapping[str, Any]) -> str:
-    lo, hi = meta["lo"], meta["hi"]
+    """The effective domain, declared bounds and magnitude band together, e.g. ``[1e-12, 1e+12] N/m``."""
+    lo, hi = meta["lo"], min(meta["hi"], MAX_MAGNITUDE)
+    hi_open = meta["hi_open"] and hi == meta["hi"]
+    right = ")" if hi_open else "]"
+    unit = meta["unit"]
+    if lo < 0:
+        low = max(lo, -MAX_MAGNITUDE)
+        left = "(" if meta["lo_open"] and low == lo else "["
+        return f"{left}{low:g}, {hi:g}{right} {unit}, 0 or of magnitude >= {MIN_MAGNITUDE:g}"
+    if lo < MIN_MAGNITUDE:
+        band = f"[{MIN_MAGNITUDE:g}, {hi:g}{right}"
+        return f"{band} {unit}" if meta["lo_open"] else f"0 or {band} {unit}"
     left = "(" if meta["lo_open"] else "["
-    right = ")" if (meta["hi_open"] or hi == _INF) else "]"
-    hi_s = "inf" if hi == _INF else f"{hi:g}"
-    return f"{left}{lo:g}, {hi_s}{right} {meta['unit']}"
+    return f"{left}{lo:g}, {hi:g}{right} {unit}"
 
 
 def check_value(name: str, value: object, meta: Mapping[str, Any]) -> float:
@@ -91,14 +111,21 @@ def check_value(name: str, value: object, meta: Mapping[str, Any]) -> float:
     domain = _domain_text(meta)
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(name, value, domain, "expected a real number")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond double range (a 400-digit TOML integer)
+        raise ParameterError(name, value, domain, "beyond double precision") from None
     if not math.isfinite(v):
         raise ParameterError(name, value, domain, "must be finite")
-    lo, hi = meta["lo"], meta["hi"]
+    lo, hi = meta["lo"], min(meta["hi"], MAX_MAGNITUDE)
     below = v <= lo if meta["lo_open"] else v < lo
-    above = v >= hi if meta["hi_open"] else v > hi
+    above = v >= hi if (meta["hi_open"] and hi == meta["hi"]) else v > hi
     if below or above:
         raise ParameterError(name, value, domain, meta.get("why_lo", "") if below else "")
+    if v != 0.0 and abs(v) < MIN_MAGNITUDE:
+        raise ParameterError(name, value, domain, f"0 or a magnitude of at least {MIN_MAGNITUDE:g}")
+    if v < -MAX_MAGNITUDE:
+        raise ParameterError(name, value, domain)
     return v
 
 
@@ -154,7 +181,7 @@ class Gripper(Params):
     r: float = param(0.01, "m", doc="pinion radius")
     m_r: float = param(0.3, "kg", doc="effective moving mass of the finger")
     b_r: float = param(5.0, "N*s/m", lo_open=False, doc="finger viscous damping")
-    k_s: float = param(5e4, "N/m", doc="force-sensor stiffness")
+    k_s: float = param(5e4, "N/m", hi=1e9, doc="force-sensor stiffness (up to a stiff piezo sensor)")
     b_s: float = param(
         20.0,
         "N*s/m",
@@ -190,9 +217,12 @@ class Workpiece(Params):
 
     section: ClassVar[str] = "workpiece"
 
-    m_w: float = param(0.1, "kg", doc="effective moving mass")
-    k_w: float = param(500.0, "N/m", doc="stiffness")
-    b_w: float = param(100.0, "N*s/m", lo_open=False, doc="damping")
+    # Physical ranges: from a milligram to a tonne, from a foam far softer than any sensor to a steel block in a
+    # stiff fixture. The floor on k_w also keeps k_s + k_w distinct from k_s in double precision for every
+    # sensor stiffness in its domain (at k_w = 1e-12 N/m the plant matrix is singular with the reference sensor).
+    m_w: float = param(0.1, "kg", lo=1e-6, lo_open=False, hi=1e3, doc="effective moving mass")
+    k_w: float = param(500.0, "N/m", lo=1e-3, lo_open=False, hi=1e9, doc="stiffness")
+    b_w: float = param(100.0, "N*s/m", lo_open=False, hi=1e6, doc="damping")
 
     @classmethod
     def soft(cls) -> Workpiece:
@@ -215,11 +245,10 @@ class Box:
     b_w_max: float = 1000.0
 
     def __post_init__(self) -> None:
+        # The box holds workpieces: its bounds lie in the workpiece's domains (so every Monte Carlo sample does).
+        meta = {f.name: f.metadata for f in dataclasses.fields(Workpiece)}
         for name in ("k_w_min", "k_w_max", "b_w_min", "b_w_max"):
-            v = getattr(self, name)
-            unit = "N/m" if name.startswith("k") else "N*s/m"
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ParameterError(f"box.{name}", v, f"[0, inf) {unit}", "must be finite and non-negative")
+            object.__setattr__(self, name, check_value(f"box.{name}", getattr(self, name), meta[name[:3]]))
         if not self.k_w_min <= self.k_w_max:
             raise ParameterError("box.k_w_max", self.k_w_max, f">= k_w_min = {self.k_w_min:g} N/m")
         if not self.b_w_min <= self.b_w_max:

@@ -3,19 +3,27 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import logging
 import math
+import sys
+from collections.abc import Iterator
 from typing import Any
 
 from gripforce import registry
-from gripforce.errors import UsageError
+from gripforce.errors import UsageError, short_repr
 from gripforce.scenario import json_safe
 
-__all__ = ["EXIT_USAGE", "add_scenario_flags", "check_plot_path", "float_arg", "positive_float", "print_json",
-           "scenario_from_args"]
+__all__ = ["EXIT_STRICT", "EXIT_USAGE", "IMAGE_FORMATS", "add_log_flags", "add_scenario_flags", "check_plot_path",
+           "float_arg", "log", "numeric_guard", "positive_float", "print_json", "scenario_from_args"]
 
 EXIT_USAGE = 2
+EXIT_STRICT = 1  # --strict: the run ended saturated, diverged or at the force limit (or a threshold failed)
+IMAGE_FORMATS = (".eps", ".jpeg", ".jpg", ".pdf", ".png", ".ps", ".svg", ".tif", ".tiff", ".webp")
+
+log = logging.getLogger("gripforce.cli")
 
 
 def float_arg(text: str) -> float:
@@ -23,11 +31,21 @@ def float_arg(text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {short_repr(text)}") from None
+
+
+def add_log_flags(p: argparse.ArgumentParser) -> None:
+    """``-v`` / ``-q``: the level of the ``gripforce`` logger (INFO by default; -q WARNING, -qq ERROR; -v DEBUG)."""
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more messages on stderr (debug)")
+    p.add_argument("-q", "--quiet", action="count", default=0,
+                   help="fewer messages on stderr: -q hides notices and progress, -qq warnings too")
 
 
 def _add_workpiece_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML scenario file; flags override it")
+    p.add_argument("--set", dest="set", action="append", metavar="PATH=VALUE",
+                   help="override one scenario field, validated like the TOML file (repeatable; applied after "
+                        "--config and the other flags), e.g. --set controller.c=25 --set sensor.noise_std_N=0.01")
     p.add_argument("--k-w", type=float_arg, metavar="K", help="workpiece stiffness k_w [N/m]")
     p.add_argument("--b-w", type=float_arg, metavar="B", help="workpiece damping b_w [N*s/m]")
     p.add_argument("--m-w", type=float_arg, metavar="M", help="workpiece mass m_w [kg]")
@@ -42,7 +60,9 @@ def _workpiece_overrides(args: argparse.Namespace) -> dict[str, float]:
 
 
 def print_json(obj: Any) -> None:
+    """One strict JSON object on stdout (non-finite floats as null), flushed so that a closed pipe shows here."""
     print(json.dumps(json_safe(obj), allow_nan=False))
+    sys.stdout.flush()
 
 
 def controller_help() -> str:
@@ -58,18 +78,27 @@ def estimator_help() -> str:
                                      for n in registry.names("estimator"))
 
 
-def check_plot_path(path: str | None) -> None:
-    """Fail before a long run if ``--plot`` cannot be written: missing directory or unknown image format."""
+def check_plot_path(path: str | None, what: str = "--plot") -> None:
+    """Fail before a long run if ``--plot`` cannot be written: bad format, missing or read-only directory, a
+    directory or a dangling symbolic link in its place."""
     if path is None:
         return
     from pathlib import Path
 
-    p = Path(path)
-    if not p.parent.is_dir():
-        raise UsageError(f"--plot {path!r}: directory {str(p.parent)!r} does not exist")
-    formats = {".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp"}
-    if p.suffix.lower() not in formats:
-        raise UsageError(f"--plot {path!r}: unknown image format; use one of {', '.join(sorted(formats))}")
+    from gripforce.safeio import check_output_file, check_path_text
+
+    text = check_path_text(path, what)
+    if Path(text).suffix.lower() not in IMAGE_FORMATS:
+        raise UsageError(f"{what} {short_repr(text)}: unknown image format; use one of {', '.join(IMAGE_FORMATS)}")
+    check_output_file(text, what)
+
+
+def save_figure(draw: Any, path: str, what: str = "--plot") -> None:
+    """Call ``draw(tmp_path)`` and move the file onto ``path``: a full disk leaves no partial or 0-byte figure."""
+    from gripforce.safeio import atomic_path
+
+    with atomic_path(path, what) as tmp:
+        draw(tmp)
 
 
 def positive_float(text: str) -> float:
@@ -87,16 +116,25 @@ def add_scenario_flags(p: argparse.ArgumentParser, *, controller: bool = True) -
     p.add_argument("--estimator", metavar="NAME", help=estimator_help())
     p.add_argument("--ts", type=float_arg, metavar="TS", help="sample period Ts [s]")
     p.add_argument("--noise-std", type=float_arg, metavar="N", help="sensor noise standard deviation [N]")
-    p.add_argument("--seed", type=int, metavar="SEED", help="noise seed")
+    p.add_argument("--seed", type=_int_arg, metavar="SEED", help="noise seed")
+
+
+def _int_arg(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {short_repr(text)}") from None
 
 
 def scenario_from_args(args: argparse.Namespace, **protocol_changes: Any) -> Any:
     """Build a :class:`gripforce.simulate.Scenario` from ``--config`` and the flags of :func:`add_scenario_flags`."""
+    from gripforce.cli.overrides import apply_sets
+    from gripforce.safeio import check_path_text
     from gripforce.simulate import Scenario, load_scenario
 
     base = Scenario()
-    if getattr(args, "config", None):
-        base = load_scenario(args.config)
+    if getattr(args, "config", None) is not None:
+        base = load_scenario(check_path_text(args.config, "--config"))
     ch: dict[str, Any] = {}
     wp = _workpiece_overrides(args)
     if wp:
@@ -124,4 +162,38 @@ def scenario_from_args(args: argparse.Namespace, **protocol_changes: Any) -> Any
         ch["sensor"] = dataclasses.replace(base.sensor, **sensor)
     if protocol_changes:
         ch["protocol"] = dataclasses.replace(base.protocol, **protocol_changes)
-    return dataclasses.replace(base, **ch) if ch else base
+    sc = dataclasses.replace(base, **ch) if ch else base
+    return apply_sets(sc, getattr(args, "set", None))
+
+
+@contextlib.contextmanager
+def numeric_guard(sc: Any) -> Iterator[None]:
+    """Turn a numerical failure of the model (a singular or overflowing plant for an extreme combination of
+    values, each inside its domain) into a usage error that names the inputs instead of a traceback."""
+    import numpy as np
+
+    from gripforce.errors import ConfigError, ParameterError
+
+    try:
+        yield
+    except ParameterError as exc:
+        if exc.field not in ("tf", "tf.den[0]", "Ts"):
+            raise
+        raise UsageError(f"{_plant_inputs(sc)}: the model is not computable in double precision ({exc.field} "
+                         "invalid); bring the values closer to the reference gripper and workpiece") from None
+    except ConfigError:
+        raise
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        raise UsageError(f"{_plant_inputs(sc)}: the model is not computable in double precision "
+                         f"({short_repr(str(exc), 120)}); bring the values closer to the reference gripper and "
+                         "workpiece") from None
+
+
+def _plant_inputs(sc: Any) -> str:
+    """The workpiece and the gripper fields that differ from the reference, as ``name = value`` text."""
+    from gripforce.params import Gripper
+
+    ref = Gripper()
+    g = [f"gripper.{k} = {v:g}" for k, v in sc.gripper.to_dict().items() if v != getattr(ref, k)]
+    w = [f"workpiece.{k} = {v:g}" for k, v in sc.workpiece.to_dict().items()]
+    return ", ".join([*w, *g, f"simulation.sample_period_s = {sc.sample_period_s:g}"])

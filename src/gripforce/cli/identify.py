@@ -8,23 +8,59 @@ from typing import Any
 
 import numpy as np
 
-from gripforce.cli.common import add_scenario_flags, check_plot_path, print_json, scenario_from_args
+from gripforce.cli.common import (
+    add_log_flags,
+    add_scenario_flags,
+    check_plot_path,
+    numeric_guard,
+    print_json,
+    save_figure,
+    scenario_from_args,
+)
 from gripforce.cli.common import float_arg as _float
-from gripforce.errors import UsageError
+from gripforce.errors import UsageError, short_repr
 
 __all__ = ["register"]
 
 
 def _load_excitation(path: str) -> np.ndarray:
+    import io
+
+    from gripforce.limits import MAX_EXCITATION_BYTES
+    from gripforce.safeio import read_input_file
+
+    shown = short_repr(path)
+    raw = read_input_file(path, "--excitation-file", MAX_EXCITATION_BYTES)
     try:
-        data = np.loadtxt(path, dtype=float, comments="#", delimiter=None, ndmin=1)
-    except OSError as exc:
-        raise UsageError(f"cannot read --excitation-file {path!r}: {exc.strerror or exc}") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise UsageError(f"--excitation-file {shown}: not UTF-8 text") from None
+    try:
+        data = np.loadtxt(io.StringIO(text), dtype=float, comments="#", delimiter=None, ndmin=1)
     except ValueError as exc:
-        raise UsageError(f"--excitation-file {path!r}: not a column of numbers: {exc}") from None
+        raise UsageError(f"--excitation-file {shown}: not a column of numbers: {short_repr(str(exc), 120)}") from None
     if data.ndim != 1:
-        raise UsageError(f"--excitation-file {path!r}: expected one value per line (one column)")
+        raise UsageError(f"--excitation-file {shown}: expected one value per line (one column)")
     return data
+
+
+def _sample_period(args: argparse.Namespace) -> float:
+    """The sample period the run will have: --ts, a --set of it, the --config file's, or the default."""
+    from gripforce.cli.overrides import parse_set
+    from gripforce.scenario import SimulationConfig
+
+    if args.ts is not None:
+        return SimulationConfig(sample_period_s=args.ts).sample_period_s
+    for item in reversed(args.set or []):
+        path, value = parse_set(item)
+        if path == "simulation.sample_period_s":
+            return SimulationConfig(sample_period_s=value).sample_period_s
+    if args.config is not None:
+        from gripforce.safeio import check_path_text
+        from gripforce.simulate import load_scenario
+
+        return load_scenario(check_path_text(args.config, "--config")).sample_period_s
+    return SimulationConfig().sample_period_s
 
 
 def _fmt(v: float | None, spec: str = ".6g") -> str:
@@ -56,28 +92,25 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         raise UsageError(f"--estimator must be one of {', '.join(ESTIMATORS)}, got {args.estimator!r}")
     # The sample period decides the number of samples; the scenario is then built with the matching
     # identification protocol in one validated step (a default 1 s + 1 s protocol need not suit any Ts).
-    if args.ts is not None:
-        Ts = args.ts
-    elif args.config:
-        from gripforce.simulate import load_scenario
-
-        Ts = load_scenario(args.config).sample_period_s
-    else:
-        from gripforce.simulate import SimulationConfig
-
-        Ts = SimulationConfig().sample_period_s
+    Ts = _sample_period(args)
     if Ts > args.duration:
         raise UsageError(f"the sample period {Ts!r} s is larger than the duration {args.duration!r} s")
+    from gripforce.limits import MAX_PROTOCOL_SAMPLES, protocol_samples
+
+    if protocol_samples(args.duration, Ts) > MAX_PROTOCOL_SAMPLES:
+        raise UsageError(f"--duration {args.duration!r} is invalid: valid range is "
+                         f"(0, {MAX_PROTOCOL_SAMPLES * Ts:g}] s at Ts = {Ts:g} s (at most {MAX_PROTOCOL_SAMPLES:,} samples)")
     n = max(1, round(args.duration / Ts))
     sc = scenario_from_args(args, identification_s=n * Ts, force_phase_s=0.0, adapt_during_force=False)
     if sc.estimator == "none" and args.estimator is None:
         sc = sc.replace(estimator="physical")  # the command's default estimator
     excitation: Any = args.excitation
-    if args.excitation_file:
+    if args.excitation_file is not None:
         excitation = _load_excitation(args.excitation_file)
-    res = identify(sc, duration_s=args.duration, excitation=excitation)
-    if args.plot:
-        res.plot(args.plot)
+    with numeric_guard(sc):
+        res = identify(sc, duration_s=args.duration, excitation=excitation)
+    if args.plot is not None:
+        save_figure(res.plot, args.plot)
     summary = res.summary()
     if args.json:
         print_json(summary)
@@ -120,4 +153,5 @@ def register(sub: Any) -> None:
                    help="user-given input [V]: a text file with one value per sample (overrides --excitation)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="plot the estimates against the truth to this file")
+    add_log_flags(p)
     p.set_defaults(func=_cmd_identify)

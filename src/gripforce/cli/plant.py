@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from gripforce import __version__
-from gripforce.cli.common import _add_workpiece_flags, print_json, scenario_from_args
+from gripforce.cli.common import _add_workpiece_flags, add_log_flags, numeric_guard, print_json, scenario_from_args
+from gripforce.errors import short_repr
 
 __all__ = ["register"]
 
@@ -18,7 +19,7 @@ def _lambdas(text: str) -> tuple[float, float, float]:
 
     parts = text.split(",")
     if len(parts) != 3:
-        raise argparse.ArgumentTypeError(f"expected three comma-separated values L2,L3,L4, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected three comma-separated values L2,L3,L4, got {short_repr(text)}")
     return tuple(float_arg(p) for p in parts)  # type: ignore[return-value]
 
 
@@ -36,8 +37,9 @@ def _cmd_plant(args: argparse.Namespace) -> int:
     sc = scenario_from_args(args)
     lam = check_lambdas(args.lambdas if args.lambdas is not None else DEFAULT_LAMBDAS)
     plant = Plant(gripper=sc.gripper, workpiece=sc.workpiece)
-    a, b = canonical_from_tf(*plant.tf, lam)
-    out = plant.summary()
+    with numeric_guard(sc):
+        a, b = canonical_from_tf(*plant.tf, lam)
+        out = plant.summary()
     out["canonical"] = {"lambda": lam.tolist(), "a": a.tolist(), "b": b.tolist()}
     if args.json:
         print_json(out)
@@ -68,4 +70,5 @@ def register(sub: Any) -> None:
     _add_workpiece_flags(p)
     p.add_argument("--lambdas", type=_lambdas, metavar="L2,L3,L4", help="canonical-form poles [1/s]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_log_flags(p)
     p.set_defaults(func=_cmd_plant)

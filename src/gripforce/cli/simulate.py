@@ -6,10 +6,19 @@ import argparse
 import math
 from typing import Any
 
-from gripforce.cli.common import add_scenario_flags, check_plot_path, print_json, scenario_from_args
+from gripforce.cli.common import (
+    EXIT_STRICT,
+    add_log_flags,
+    add_scenario_flags,
+    check_plot_path,
+    log,
+    print_json,
+    save_figure,
+    scenario_from_args,
+)
 from gripforce.cli.common import float_arg as _float
 from gripforce.errors import UsageError
-from gripforce.scenario import check_writable_dir
+from gripforce.safeio import check_output_dir
 
 __all__ = ["register"]
 
@@ -30,16 +39,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         changes["adapt_during_force"] = True
     check_plot_path(args.plot)
     sc = scenario_from_args(args, **changes)
-    out_dir = check_writable_dir(args.out) if args.out else None
+    out_dir = check_output_dir(args.out, "--out") if args.out is not None else None
     res = simulate(scenario=sc)
     if out_dir is not None:
         res.save(out_dir)
-    if args.plot:
-        res.plot(args.plot)
+    if args.plot is not None:
+        save_figure(res.plot, args.plot)
     summary = res.summary()
+    status = 0
+    if args.strict and res.termination != "completed":
+        # --strict: a run that saturated, diverged or hit the force limit is a failure for scripts
+        log.warning("--strict: the run ended %r, not 'completed'", res.termination)
+        status = EXIT_STRICT
     if args.json:
         print_json(summary)
-        return 0
+        return status
     print(f"gripforce simulate: {sc.controller} with estimator {sc.estimator}, k_w = {sc.workpiece.k_w:g} N/m, "
           f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s")
     print(f"  termination            {res.termination}")
@@ -48,17 +62,43 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     for key in ("k_w", "b_w", "m_w"):
         if res.identified[key] is not None:
             print(f"  identified {key:11s} {res.identified[key]:.6g}")
-    return 0
+    return status
+
+
+def _number(text: str) -> Any:
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import shutil
+    import tempfile
+    from pathlib import Path
+
     from gripforce.reproduce import reproduce
 
-    out = check_writable_dir(args.out)
-    paths, table = reproduce(out)
+    out = check_output_dir(args.out, "--out")
+    # Written into a temporary directory beside the outputs, then moved: a full disk leaves no partial file.
+    with tempfile.TemporaryDirectory(prefix=".gripforce-reproduce-", dir=out) as tmp:
+        paths, table = reproduce(tmp)
+        final = []
+        for p in paths:
+            dest = out / Path(p).name
+            shutil.move(str(p), str(dest))
+            final.append(dest)
+    if args.json:
+        import csv
+
+        csv_path = next(p for p in final if p.suffix == ".csv")
+        with csv_path.open(newline="", encoding="utf-8") as fh:
+            rows = [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+        print_json({"out": str(out), "files": [str(p) for p in final], "results": rows})
+        return 0
     print(table)
     print()
-    for p in paths:
+    for p in final:
         print(f"wrote {p}")
     return 0
 
@@ -76,10 +116,17 @@ def register(sub: Any) -> None:
     p.add_argument("--keep-adapting", action="store_true",
                    help="keep the estimator adapting in the force phase (default: estimates frozen)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write trace (CSV, Parquet), metrics.json and scenario.toml")
+    p.add_argument("--out", metavar="DIR",
+                   help="write trace.csv and trace.parquet (columns t_s and the signals of "
+                        "gripforce.sim.engine.TRACE_SIGNALS), metrics.json and scenario.toml")
     p.add_argument("--plot", metavar="FILE.png", help="plot force and input to this file")
+    p.add_argument("--strict", action="store_true",
+                   help="exit status 1 when the run did not complete (saturated, diverged, force limit)")
+    add_log_flags(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Figs. 3 and 4 and the controller table")
     p.add_argument("--out", metavar="DIR", default="out", help="output directory (default: ./out)")
+    p.add_argument("--json", action="store_true", help="print one JSON object: the files written and the table")
+    add_log_flags(p)
     p.set_defaults(func=_cmd_reproduce)

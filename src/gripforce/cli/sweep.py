@@ -14,9 +14,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from gripforce.cli.common import add_log_flags, log, print_json, save_figure, scenario_from_args
 from gripforce.cli.common import float_arg as _float
-from gripforce.cli.common import print_json, scenario_from_args
-from gripforce.errors import UsageError
+from gripforce.errors import ConfigError, UsageError, short_repr
+from gripforce.limits import (
+    MAX_CASES,
+    MAX_CHUNK_SIZE,
+    MAX_SCHEDULER_TIMEOUT_S,
+    MAX_TRACE_SAMPLES,
+    MAX_WORKERS,
+    check_count,
+)
 
 __all__ = ["register"]
 
@@ -34,7 +42,59 @@ def _int(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not an integer: {short_repr(text)}") from None
+
+
+def _check_range_text(text: str, flag: str) -> None:
+    """A START:STOP:COUNT whose COUNT is not an integer in [1, MAX_CASES] is refused before any allocation."""
+    parts = str(text).split(":")
+    if len(parts) != 3:
+        return  # a single value or START:STOP: parse_range reports the format
+    try:
+        count = float(parts[2])
+    except ValueError:
+        return
+    if not (math.isfinite(count) and count == int(count) and 1 <= count <= MAX_CASES):
+        raise UsageError(f"{flag} {short_repr(text)}: COUNT = {short_repr(parts[2].strip())} is invalid: valid "
+                         f"range is an integer in [1, {MAX_CASES:,}]")
+
+
+def check_sweep_file(path: str) -> None:
+    """Bounds that the sweep file reader does not check yet: grid counts and Monte Carlo size (before any
+    allocation; the reader itself validates the rest)."""
+    from collections.abc import Mapping
+
+    from gripforce.scenario import read_toml
+
+    raw = read_toml(path, "sweep file")
+    sw = raw.get("sweep")
+    if not isinstance(sw, Mapping):
+        return
+    where = f"{short_repr(path)}: [sweep]"
+    for key, lo in (("monte_carlo", 0), ("seed", 0)):
+        v = sw.get(key)
+        if isinstance(v, int) and not isinstance(v, bool):
+            check_count(f"{where} {key}", v, lo, MAX_CASES if key == "monte_carlo" else 2**63 - 1)
+    grid = sw.get("grid")
+    if not isinstance(grid, Mapping):
+        return
+    for axis, spec in grid.items():
+        if isinstance(spec, Mapping) and "count" in spec:
+            c = spec["count"]
+            if isinstance(c, int) and not isinstance(c, bool):
+                check_count(f"{where} grid {short_repr(axis)} count", c, 1, MAX_CASES)
+        elif isinstance(spec, list) and len(spec) > MAX_CASES:
+            raise ConfigError(f"{where} grid {short_repr(axis)}: {len(spec):,} values; at most {MAX_CASES:,}")
+
+
+def _check_scheduler(address: str) -> None:
+    """``tcp://HOST:PORT`` (or tls://, ucx://) with a port in [1, 65535]: checked before Dask parses it."""
+    import re
+
+    m = re.fullmatch(r"(tcp|tls|ucx)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", address)
+    if not m or not 1 <= int(m.group(3)) <= 65535:
+        raise UsageError(f"--scheduler {short_repr(address)} is invalid: expected tcp://HOST:PORT (or tls://, "
+                         "ucx://) with a port in [1, 65535]")
 
 
 def _box_bounds(text: str, name: str) -> tuple[float, float]:
@@ -52,18 +112,25 @@ def _box_bounds(text: str, name: str) -> tuple[float, float]:
 
 
 def build_spec(args: argparse.Namespace) -> Any:
-    """The :class:`~gripforce.sweep.SweepSpec` of the command line (``--sweep-config``, then the flags)."""
+    """The :class:`~gripforce.sweep.SweepSpec` of the command line (``--sweep-config``, then the flags).
+
+    Every size is checked against :mod:`gripforce.limits` before anything is allocated.
+    """
     from gripforce.params import KNOWN_BOX
+    from gripforce.safeio import check_path_text
     from gripforce.sweep import Axis, SweepSpec, load_sweep_config, make_range, parse_range
 
-    kw: dict[str, Any] = load_sweep_config(args.sweep_config) if args.sweep_config else {}
+    kw: dict[str, Any] = {}
+    if args.sweep_config is not None:
+        path = check_path_text(args.sweep_config, "--sweep-config")
+        check_sweep_file(path)
+        kw = load_sweep_config(path)
     ns = argparse.Namespace(config=args.config, m_w=args.m_w, k_w=None, b_w=None, controller=None,
-                            estimator=None, ts=args.ts, noise_std=args.noise_std, seed=args.seed)
+                            estimator=None, ts=args.ts, noise_std=args.noise_std, seed=None, set=args.set)
     base = scenario_from_args(ns)
     axes = list(kw.get("axes", ()))
     mc = args.monte_carlo if args.monte_carlo is not None else kw.get("monte_carlo", 0)
-    if mc < 0:
-        raise UsageError(f"--monte-carlo must be >= 0, got {mc}")
+    mc = check_count("--monte-carlo", mc, 0, MAX_CASES)
     box = kw.get("box", KNOWN_BOX)
     for flag, path in (("--k-w", "workpiece.k_w"), ("--b-w", "workpiece.b_w")):
         text = getattr(args, path.split(".")[1])
@@ -74,6 +141,7 @@ def build_spec(args: argparse.Namespace) -> Any:
             lo, hi = _box_bounds(text, flag)
             box = dataclasses.replace(box, **{f"{path[-3:]}_min": lo, f"{path[-3:]}_max": hi})
         else:
+            _check_range_text(text, flag)
             axes.append(Axis(path, parse_range(text, log=not args.linear, name=flag)))
     if not mc and not axes:
         axes = [Axis("workpiece.k_w", make_range(KNOWN_BOX.k_w_min, KNOWN_BOX.k_w_max, 20, log=not args.linear)),
@@ -85,14 +153,34 @@ def build_spec(args: argparse.Namespace) -> Any:
         controllers = tuple(c.strip() for c in args.controller.split(",") if c.strip())
         if not controllers:
             raise UsageError("--controller: empty list")
+    n_upper = max(1, mc) * max(1, len(controllers)) * math.prod(len(a.values) for a in axes)
+    if n_upper > MAX_CASES:  # an upper bound (controller-specific axes apply to one controller only)
+        spec_text = " x ".join([*(f"{len(a.values)} {a.path}" for a in axes), f"{max(1, mc)} Monte Carlo",
+                                f"{max(1, len(controllers))} controller(s)"])
+        raise UsageError(f"the sweep has up to {n_upper:,} cases ({spec_text}); at most {MAX_CASES:,} are accepted")
     estimator = args.estimator if args.estimator is not None else kw.get("estimator")
     seed = args.seed if args.seed is not None else kw.get("seed", 0)
     unc = args.gripper_uncertainty if args.gripper_uncertainty is not None else kw.get("gripper_uncertainty", 0.0)
     spec = SweepSpec(base=base, controllers=tuple(controllers), estimator=estimator, axes=tuple(axes),
-                     monte_carlo=int(mc), box=box if mc else KNOWN_BOX, seed=int(seed),
+                     monte_carlo=mc, box=box if mc else KNOWN_BOX, seed=check_count("--seed", seed, 0, 2**63 - 1),
                      gripper_uncertainty=unc)
+    _check_perturbed_gripper(spec)
     _warn_outside_box(spec, box if mc else KNOWN_BOX)
     return spec
+
+
+def _check_perturbed_gripper(spec: Any) -> None:
+    """Every gripper the uncertainty can draw lies in the gripper's domains (else a case would fail mid-sweep)."""
+    u = spec.gripper_uncertainty
+    if not u:
+        return
+    from gripforce.params import Gripper, check_value
+
+    meta = {f.name: f.metadata for f in dataclasses.fields(Gripper)}
+    for name in ("k_s", "b_s", "m_r", "b_r", "J_m", "R_a", "k_t"):  # the fields the sweep perturbs
+        v = getattr(spec.base.gripper, name)
+        for factor in (1.0 - u, 1.0 + u):
+            check_value(f"gripper.{name} x (1 +- --gripper-uncertainty {u:g})", v * factor, meta[name])
 
 
 def _warn_outside_box(spec: Any, box: Any) -> None:
@@ -104,41 +192,79 @@ def _warn_outside_box(spec: Any, box: Any) -> None:
                 KNOWN_BOX.b_w_min, KNOWN_BOX.b_w_max)
             out = [v for v in a.values if not lo <= v <= hi]
             if out:
-                print(f"gripforce sweep: warning: {len(out)} value(s) of {a.path} lie outside the known box "
-                      f"[{lo:g}, {hi:g}] (simulated anyway)", file=sys.stderr)
+                log.warning("%d value(s) of %s lie outside the known box [%g, %g] (simulated anyway)",
+                            len(out), a.path, lo, hi)
     if spec.monte_carlo and (box.k_w_min < KNOWN_BOX.k_w_min or box.k_w_max > KNOWN_BOX.k_w_max
                              or box.b_w_min < KNOWN_BOX.b_w_min or box.b_w_max > KNOWN_BOX.b_w_max):
-        print("gripforce sweep: warning: the Monte Carlo box extends beyond the known box", file=sys.stderr)
+        log.warning("the Monte Carlo box extends beyond the known box")
+
+
+def _check_execution(args: argparse.Namespace) -> None:
+    if args.workers is not None and args.scheduler is not None:
+        raise UsageError("--workers and --scheduler are exclusive")
+    if args.workers is not None:
+        check_count("--workers", args.workers, 1, MAX_WORKERS)
+    if args.chunk_size is not None:
+        check_count("--chunk-size", args.chunk_size, 1, MAX_CHUNK_SIZE)
+    if args.save_traces is not None:
+        check_count("--save-traces", args.save_traces, 0, MAX_CASES)
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
+    t = args.scheduler_timeout
+    if not (math.isfinite(t) and 0 < t <= MAX_SCHEDULER_TIMEOUT_S):
+        raise UsageError(f"--scheduler-timeout {t!r} is invalid: valid range is (0, {MAX_SCHEDULER_TIMEOUT_S:g}] s")
+
+
+def _save_traces(args: argparse.Namespace, spec: Any, out: Path) -> int:
+    """``--save-traces K``, checked against the memory bound and, on ``--resume``, against the sweep on disk."""
+    import json
+
+    from gripforce.limits import protocol_samples
+
+    k = args.save_traces
+    old = None
+    manifest = out / "manifest.json"
+    if args.resume and manifest.is_file():
+        try:
+            old = json.loads(manifest.read_text(encoding="utf-8")).get("save_traces")
+        except (OSError, ValueError, AttributeError):
+            old = None  # the sweep reports an unreadable manifest itself
+    if isinstance(old, int) and not isinstance(old, bool):
+        if k is not None and k != old:
+            # The chunks already done kept (or not) their traces: another K cannot be honoured for them.
+            raise UsageError(f"--save-traces {k} with --resume: the sweep in --out was started with --save-traces "
+                             f"{old}; give --save-traces {old} or leave it out")
+        k = old
+    k = 0 if k is None else k
+    p = spec.base.protocol
+    n = protocol_samples(p.identification_s + p.force_phase_s, spec.base.sample_period_s)
+    per_chunk = min(k, args.chunk_size or 256)
+    if per_chunk * n > MAX_TRACE_SAMPLES:
+        raise UsageError(f"--save-traces {k} is invalid: a chunk would hold {per_chunk} traces of {n:,.0f} samples; "
+                         f"at most {MAX_TRACE_SAMPLES:,} samples of traces per chunk (lower --save-traces or "
+                         "--chunk-size)")
+    return k
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from gripforce.scenario import check_writable_dir
+    from gripforce.safeio import check_output_dir, check_path_text
     from gripforce.sweep import format_summary, sweep
 
-    if args.workers is not None and args.scheduler is not None:
-        raise UsageError("--workers and --scheduler are exclusive")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    if args.chunk_size is not None and args.chunk_size < 1:
-        raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
-    if args.save_traces < 0:
-        raise UsageError(f"--save-traces must be >= 0, got {args.save_traces}")
-    if not args.scheduler_timeout > 0:
-        raise UsageError("--scheduler-timeout must be > 0")
-    spec = build_spec(args)
-    out = check_writable_dir(args.out)
+    check_path_text(args.out, "--out")
+    _check_execution(args)
     thresholds = {metric: getattr(args, dest) for dest, metric, _, _ in _THRESHOLDS
                   if getattr(args, dest) is not None}
     for metric, v in thresholds.items():
         if not (math.isfinite(v) and v >= 0):
             raise UsageError(f"threshold for {metric} must be a finite number >= 0, got {v!r}")
+    spec = build_spec(args)
+    out = check_output_dir(args.out, "--out")
+    save_traces = _save_traces(args, spec, out)
     progress = (not args.quiet) and sys.stderr.isatty()
-    if not args.quiet:
-        print(f"gripforce sweep: {spec.n_cases} cases ({', '.join(f'{c} {n}' for c, n in spec.block_sizes().items())})"
-              f" -> {out}", file=sys.stderr)
+    log.info("%d cases (%s) -> %s", spec.n_cases, ", ".join(f"{c} {n}" for c, n in spec.block_sizes().items()), out)
     res = sweep(spec=spec, out=out, chunk_size=args.chunk_size, resume=args.resume, workers=args.workers,
-                scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout, save_traces=args.save_traces,
-                progress=progress, log=lambda m: print(f"gripforce sweep: {m}", file=sys.stderr))
+                scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout, save_traces=save_traces,
+                progress=progress, log=log.info)
     figures: list[str] = []
     if not args.no_plots:
         figures = _plots(res, out)
@@ -163,7 +289,7 @@ def _plots(res: Any, out: Path) -> list[str]:
     try:
         from gripforce.plotting.sweep import HEATMAP_METRICS, plot_heatmap
     except ImportError as exc:
-        print(f"gripforce sweep: warning: no heatmaps ({exc})", file=sys.stderr)
+        log.warning("no heatmaps (%s)", exc)
         return []
     df = res.to_dataframe()
     if df["workpiece.k_w"].nunique() < 2 or df["workpiece.b_w"].nunique() < 2:
@@ -171,7 +297,7 @@ def _plots(res: Any, out: Path) -> list[str]:
     paths = []
     for metric in HEATMAP_METRICS:
         p = out / f"heatmap_{metric}.png"
-        plot_heatmap(df, metric, p)
+        save_figure(lambda tmp, metric=metric: plot_heatmap(df, metric, tmp), str(p), "heatmap")
         paths.append(str(p))
     return paths
 
@@ -185,13 +311,17 @@ def register(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("scenario")
     g.add_argument("--config", metavar="FILE", help="TOML scenario file (the base scenario); flags override it")
+    g.add_argument("--set", dest="set", action="append", metavar="PATH=VALUE",
+                   help="override one field of the base scenario, validated like the TOML file (repeatable), "
+                        "e.g. --set sensor.noise_std_N=0.01")
     g.add_argument("--sweep-config", metavar="FILE", help="TOML sweep file: [sweep] and [sweep.grid] tables")
     g.add_argument("--k-w", metavar="START:STOP:COUNT", help="k_w grid [N/m] (log-spaced; with --monte-carlo: "
                    "the sampling bounds START:STOP)")
     g.add_argument("--b-w", metavar="START:STOP:COUNT", help="b_w grid [N*s/m] (as --k-w)")
     g.add_argument("--m-w", type=_float, metavar="M", help="workpiece mass m_w [kg]")
     g.add_argument("--linear", action="store_true", help="linear instead of log spacing for --k-w/--b-w")
-    g.add_argument("--monte-carlo", type=_int, metavar="N", help="N workpieces, log-uniform over the box")
+    g.add_argument("--monte-carlo", type=_int, metavar="N",
+                   help=f"N workpieces, log-uniform over the box (at most {MAX_CASES:,} cases in all)")
     g.add_argument("--seed", type=_int, metavar="S", help="sweep seed (noise, Monte Carlo, uncertainty)")
     g.add_argument("--gripper-uncertainty", type=_float, metavar="U",
                    help="perturb k_s, b_s, m_r, b_r, J_m, R_a, k_t of the plant by up to +-U (0.2 = 20 %%)")
@@ -202,18 +332,21 @@ def register(sub: Any) -> None:
     g = p.add_argument_group("execution")
     g.add_argument("--out", required=True, metavar="DIR", help="output directory")
     g.add_argument("--resume", action="store_true", help="keep the chunks already in --out (same sweep only)")
-    g.add_argument("--chunk-size", type=_int, metavar="N", help="cases per kernel call and Parquet part (256)")
-    g.add_argument("--workers", type=_int, metavar="N", help="run on a Dask LocalCluster of N processes")
+    g.add_argument("--chunk-size", type=_int, metavar="N",
+                   help=f"cases per kernel call and Parquet part (256; at most {MAX_CHUNK_SIZE:,})")
+    g.add_argument("--workers", type=_int, metavar="N",
+                   help=f"run on a Dask LocalCluster of N processes (at most {MAX_WORKERS})")
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster")
     g.add_argument("--scheduler-timeout", type=_float, default=10.0, metavar="S",
-                   help="seconds to reach the scheduler (10)")
-    g.add_argument("--save-traces", type=_int, default=0, metavar="K",
-                   help="keep the traces of the first K cases of each controller")
-    g.add_argument("--quiet", action="store_true", help="no progress bar")
+                   help=f"seconds to reach the scheduler (10; at most {MAX_SCHEDULER_TIMEOUT_S:g})")
+    g.add_argument("--save-traces", type=_int, metavar="K",
+                   help="keep the traces of the first K cases of each controller (default 0; with --resume, the "
+                        "value the sweep was started with)")
     g.add_argument("--no-plots", action="store_true", help="no heatmaps")
     g.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     g = p.add_argument_group("thresholds (a case that did not complete fails every threshold)")
     for dest, _, mv, what in _THRESHOLDS:
         g.add_argument("--" + dest.replace("_", "-"), dest=dest, type=_float, metavar=mv, help=f"maximum {what}")
     g.add_argument("--strict", action="store_true", help="exit status 1 when a threshold fails")
+    add_log_flags(p)
     p.set_defaults(func=_cmd_sweep)

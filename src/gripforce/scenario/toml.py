@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -59,16 +58,27 @@ def from_table(cls: type, section: str, data: Mapping[str, Any] | None) -> Any:
 
 
 def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
-    """Parse a TOML file; an unreadable file or bad TOML is a :class:`ConfigError` naming the file."""
-    p = Path(path)
+    """Parse a TOML file; an unreadable, oversized or non-regular file or bad TOML is a :class:`ConfigError`.
+
+    The file must be a regular file of at most :data:`gripforce.limits.MAX_INPUT_FILE_BYTES` (a device or a FIFO
+    is refused before it is read); nesting too deep for the parser and integers beyond Python's digit limit are
+    errors too.
+    """
+    from gripforce.errors import short_repr
+    from gripforce.safeio import read_input_file
+
+    data = read_input_file(path, what)
+    shown = short_repr(str(path))
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read {what} {str(p)!r}: {exc.strerror}") from None
+        return tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+        raise ConfigError(f"{shown}: invalid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not UTF-8 text, so not a TOML file") from None
+        raise ConfigError(f"{shown}: not UTF-8 text, so not a TOML file") from None
+    except RecursionError:
+        raise ConfigError(f"{shown}: invalid TOML: arrays or tables nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer of more than 4,300 digits
+        raise ConfigError(f"{shown}: invalid TOML: {short_repr(str(exc), 200)}") from None
 
 
 def json_safe(obj: Any) -> Any:
@@ -85,16 +95,10 @@ def json_safe(obj: Any) -> Any:
 
 
 def check_writable_dir(path: str | Path) -> Path:
-    """Create ``path`` if needed and check that it is writable; :class:`ConfigError` if not."""
-    d = Path(path)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        probe = d / f".gripforce-write-test-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"output directory {str(path)!r} is not writable: {exc.strerror or exc}") from None
-    return d
+    """Create ``path`` if needed and check that it is writable; :class:`ConfigError` if not (or if empty)."""
+    from gripforce.safeio import check_output_dir
+
+    return check_output_dir(path, "output directory")
 
 
 def load_tables(path: str | Path, allowed: Mapping[str, type]) -> dict[str, Any]:

@@ -157,7 +157,18 @@ class Scenario:
 
 
 def check_phases(protocol: Protocol, Ts: float) -> None:
-    """Each phase must be a whole number of sample periods (so that the hold instants are exact)."""
+    """Each phase must be a whole number of sample periods (so that the hold instants are exact), and the whole
+    protocol at most :data:`gripforce.limits.MAX_PROTOCOL_SAMPLES` samples (checked before any allocation)."""
+    from gripforce.limits import MAX_PROTOCOL_SAMPLES, protocol_samples
+
+    n_id = protocol_samples(protocol.identification_s, Ts)
+    n_f = protocol_samples(protocol.force_phase_s, Ts)
+    if n_id + n_f > MAX_PROTOCOL_SAMPLES:
+        name, dur, other = (("force_phase_s", protocol.force_phase_s, n_id) if n_f >= n_id
+                            else ("identification_s", protocol.identification_s, n_f))
+        room = max(MAX_PROTOCOL_SAMPLES - round(other), 0) * Ts
+        raise ParameterError(f"protocol.{name}", dur, f"[0, {room:g}] s at Ts = {Ts:g} s",
+                             f"the protocol may have at most {MAX_PROTOCOL_SAMPLES:,} samples")
     for name in ("identification_s", "force_phase_s"):
         dur = getattr(protocol, name)
         n = dur / Ts
