@@ -188,3 +188,20 @@ def make_case() -> Callable[[int], tuple[Gripper, Workpiece]]:
         return g, random_workpiece(rng)
 
     return make
+
+
+# Hypothesis profiles for the fuzz suite (tests/test_cli_fuzz.py): "ci" (the default) is bounded for `make test`
+# on 2 cores; HYPOTHESIS_PROFILE=long runs many more examples locally. No example database: nothing is written
+# into the repository, and every run draws afresh from its seed.
+try:
+    import os as _os
+
+    from hypothesis import HealthCheck, settings
+
+    _common = dict(database=None, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+                   print_blob=True)
+    settings.register_profile("ci", max_examples=60, **_common)
+    settings.register_profile("long", max_examples=1500, **_common)
+    settings.load_profile(_os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+except ImportError:  # pragma: no cover - hypothesis is in the test extra
+    pass

@@ -14,6 +14,7 @@ their records carries a hash of their module (:mod:`gripforce.layout`), so they 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import sys
@@ -27,6 +28,7 @@ _PACKAGE_DIR = Path(__file__).resolve().parent
 _KEEP = 4  # cache directories kept besides the current one
 _state: dict[str, object] = {}
 _lock = threading.Lock()
+_log = logging.getLogger("gripforce")
 
 
 def source_hash() -> str:
@@ -110,7 +112,7 @@ def configure() -> None:
 
 
 def compiling_notice(key: str, what: str) -> None:
-    """Say on stderr, once, that ``what`` is being compiled if this source has never compiled ``key`` before.
+    """Log (INFO, logger ``gripforce``), once, that ``what`` is being compiled if this source never compiled ``key``.
 
     ``key`` names a compiled specialisation (for example the estimator and controller of a batch). A marker
     file in the cache directory records that it was compiled; without it the first call compiles, which takes
@@ -126,8 +128,7 @@ def compiling_notice(key: str, what: str) -> None:
     if marker.exists():
         return
     est = _state.get("estimate_s", 10)
-    print(f"gripforce: compiling {what} (first use after an install or an edit; about {est} s, cached afterwards)",
-          file=sys.stderr, flush=True)
+    _log.info("compiling %s (first use after an install or an edit; about %s s, cached afterwards)", what, est)
     _state.setdefault("pending", {})[key] = (marker, time.perf_counter())  # type: ignore[index]
 
 

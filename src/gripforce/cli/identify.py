@@ -99,7 +99,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
     if protocol_samples(args.duration, Ts) > MAX_PROTOCOL_SAMPLES:
         raise UsageError(f"--duration {args.duration!r} is invalid: valid range is "
-                         f"(0, {MAX_PROTOCOL_SAMPLES * Ts:g}] s at Ts = {Ts:g} s (at most {MAX_PROTOCOL_SAMPLES:,} samples)")
+                         f"(0, {MAX_PROTOCOL_SAMPLES * Ts:g}] s at Ts = {Ts:g} s "
+                         f"(at most {MAX_PROTOCOL_SAMPLES:,} samples)")
     n = max(1, round(args.duration / Ts))
     sc = scenario_from_args(args, identification_s=n * Ts, force_phase_s=0.0, adapt_during_force=False)
     if sc.estimator == "none" and args.estimator is None:

@@ -9,6 +9,7 @@ import numpy as np
 
 from gripforce import _cache
 from gripforce.errors import ConfigError
+from gripforce.limits import check_count
 from gripforce.metrics import METRIC_NAMES, N_METRICS
 from gripforce.scenario.types import Scenario
 from gripforce.sim import engine
@@ -30,11 +31,15 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
     """
     if len(scenarios) == 0:
         raise ConfigError("simulate_batch needs at least one scenario")
+    # Counts are integers, never rounded: n_traces=2.7 or seed=1.5 is a caller's mistake to report.
+    n_traces = check_count("simulate_batch(n_traces)", n_traces, 0, 2**62)
+    if seed is not None:
+        seed = check_count("simulate_batch(seed)", seed, 0, 2**63 - 1)
     first = scenarios[0]
     pa = protocol_arrays(first.protocol, first.sample_period_s, excitation)
     b = pack_batch(scenarios, pa, case_index=case_index, seed=seed)
     nc = len(scenarios)
-    n_tr = min(int(n_traces), nc)
+    n_tr = min(n_traces, nc)
     out = engine.Outputs(trace=np.empty((n_tr, pa.n, engine.N_SIG)), metrics=np.empty((nc, N_METRICS)),
                          termination=np.empty(nc, dtype=np.int8), steps=np.empty(nc, dtype=np.int64))
     # A single case runs on the calling thread: starting the thread pool costs more than the case.

@@ -78,9 +78,14 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
         if key not in cache:
             cache[key] = pack_algorithms(sc)
         packed.append(cache[key])
-    idx = np.arange(nc, dtype=np.int64) if case_index is None else np.asarray(case_index, dtype=np.int64)
-    if idx.shape != (nc,):
-        raise ConfigError(f"case_index needs {nc} entries, got shape {idx.shape}")
+    if case_index is None:
+        idx = np.arange(nc, dtype=np.int64)
+    else:
+        raw = np.asarray(case_index)
+        # Not coerced: float or boolean indices (or negative ones) would silently pick other noise streams.
+        if raw.dtype.kind not in "iu" or raw.shape != (nc,) or (raw.size and int(raw.min()) < 0):
+            raise ConfigError(f"case_index needs {nc} non-negative integers, got {raw.dtype} of shape {raw.shape}")
+        idx = raw.astype(np.int64)
     eo = _stack([p.eo for p in packed])
     assert eo.dtype == EST_OUTPUT
     return Batch(

@@ -60,14 +60,24 @@ class SimulationResult:
         return plot_result(self, path)
 
     def save(self, out_dir: str | Path, formats: Sequence[str] = ("csv", "parquet")) -> list[Path]:
-        """Write the trace (CSV and/or Parquet), ``metrics.json`` and ``scenario.toml`` into ``out_dir``."""
+        """Write the trace (CSV and/or Parquet), ``metrics.json`` and ``scenario.toml`` into ``out_dir``.
+
+        ``trace.csv`` is plain CSV that ``pandas.read_csv`` reads as is: a header row ``t_s`` followed by the
+        signals of :data:`gripforce.sim.engine.TRACE_SIGNALS`, one row per sample. The gripforce version is in
+        ``metrics.json`` and ``scenario.toml``. Each file is written to a temporary name and renamed, so a full
+        disk leaves no truncated file.
+        """
         try:
             return self._save(Path(out_dir), formats)
         except OSError as exc:
-            raise ConfigError(f"cannot write results into {str(out_dir)!r}: {exc.strerror or exc} "
+            from gripforce.safeio import oserror_text
+
+            raise ConfigError(f"cannot write results into {str(out_dir)!r}: {oserror_text(exc)} "
                               f"({exc.filename})") from None
 
     def _save(self, out_dir: Path, formats: Sequence[str]) -> list[Path]:
+        from gripforce.safeio import atomic_path
+
         d = out_dir
         d.mkdir(parents=True, exist_ok=True)
         written = []
@@ -75,9 +85,8 @@ class SimulationResult:
         meta = {"gripforce_version": _version(), "scenario": self.scenario.to_dict()}
         if "csv" in formats:
             p = d / "trace.csv"
-            with p.open("w", encoding="utf-8") as fh:
-                fh.write(f"# gripforce {_version()}; scenario in scenario.toml\n")
-                df.to_csv(fh)
+            with atomic_path(p, "trace.csv") as tmp:
+                df.to_csv(tmp)
             written.append(p)
         if "parquet" in formats:
             import pyarrow as pa
@@ -87,13 +96,16 @@ class SimulationResult:
             table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                                    b"gripforce": json.dumps(meta).encode()})
             p = d / "trace.parquet"
-            pq.write_table(table, p)
+            with atomic_path(p, "trace.parquet") as tmp:
+                pq.write_table(table, tmp)
             written.append(p)
         p = d / "metrics.json"
-        p.write_text(json.dumps({**json_safe(self.summary()), **meta}, indent=2, allow_nan=False) + "\n")
+        with atomic_path(p, "metrics.json") as tmp:
+            tmp.write_text(json.dumps({**json_safe(self.summary()), **meta}, indent=2, allow_nan=False) + "\n")
         written.append(p)
         p = d / "scenario.toml"
-        p.write_text(self.scenario.to_toml(header=f"gripforce {_version()} scenario"))
+        with atomic_path(p, "scenario.toml") as tmp:
+            tmp.write_text(self.scenario.to_toml(header=f"gripforce {_version()} scenario"))
         written.append(p)
         return written
 
