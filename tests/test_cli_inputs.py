@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import itertools
 import os
 import subprocess
 import sys
@@ -16,6 +17,7 @@ import threading
 from pathlib import Path
 
 import pytest
+
 from _cli import TINY, TINY_SET, assert_usage_error, run
 
 CLI = [sys.executable, "-m", "gripforce.cli"]
@@ -103,7 +105,7 @@ def test_out_in_read_only_dir(ro_dir):
                                   ["reproduce", "--out", ""], ["codegen", "--out", ""],
                                   ["identify", "--excitation-file", ""]])
 def test_empty_paths_are_errors(argv):
-    flag = next(a for a, b in zip(argv, argv[1:], strict=False) if b == "")
+    flag = next(a for a, b in itertools.pairwise(argv) if b == "")
     assert "empty" in assert_usage_error(run(argv), flag)
 
 
@@ -296,8 +298,9 @@ def test_flag_equals_double_dash(argv, flag):
 # ------------------------------------------------------------------------------------- messages
 def test_a_20_mb_value_is_not_echoed(tmp_path):
     huge = "7" * (20 * 2**20) + "x"
-    for argv in (["plant", "--k-w", huge], ["simulate", "--controller", huge], ["plant", "--set", f"workpiece.k_w={huge}"],
-                 ["simulate", "--reference", huge], ["sweep", "--out", str(tmp_path), "--k-w", huge]):
+    for argv in (["plant", "--k-w", huge], ["simulate", "--controller", huge],
+                 ["plant", "--set", f"workpiece.k_w={huge}"], ["simulate", "--reference", huge],
+                 ["sweep", "--out", str(tmp_path), "--k-w", huge]):
         r = run(argv)
         line = assert_usage_error(r)
         assert len(r.err) < 2000, len(r.err)
