@@ -250,7 +250,7 @@ def test_parameter_errors_are_one_line_with_domain(results):
     line = proc.stderr.strip()
     assert "workpiece.k_w" in line
     assert "-5" in line
-    assert "(0, inf)" in line
+    assert "[0.001, 1e+09] N/m" in line  # the workpiece's physical stiffness range
     proc = results["bad:m_w-nan"]
     assert "workpiece.m_w" in proc.stderr and "nan" in proc.stderr
 

@@ -23,8 +23,19 @@ BAD_NUMBERS = [math.nan, math.inf, -math.inf, -1.0, -1e-300]
 BAD_TYPES = ["1.0", "abc", True, False, None, [1.0], 1 + 0j]
 
 
+# Domains (issue #11: numerically and physically meaningful ranges): every float parameter is 0 or of magnitude in
+# [1e-12, 1e12]; the workpiece has physical ranges (k_w in [1e-3, 1e9] N/m, m_w in [1e-6, 1e3] kg, b_w up to
+# 1e6 N*s/m) and the sensor stiffness k_s is at most 1e9 N/m.
+SPECIAL_DOMAINS = {("gripper", "k_s"): "[1e-12, 1e+09]", ("workpiece", "m_w"): "[1e-06, 1000]",
+                   ("workpiece", "k_w"): "[0.001, 1e+09]", ("workpiece", "b_w"): "0 or [1e-12, 1e+06]"}
+VALID_RANGE = {("gripper", "k_s"): (1e-12, 1e9), ("workpiece", "m_w"): (1e-6, 1e3),
+               ("workpiece", "k_w"): (1e-3, 1e9), ("workpiece", "b_w"): (1e-12, 1e6)}
+
+
 def _expected_domain(section: str, name: str) -> str:
-    return "[0, inf)" if (section, name) in ZERO_ALLOWED else "(0, inf)"
+    if (section, name) in SPECIAL_DOMAINS:
+        return SPECIAL_DOMAINS[(section, name)]
+    return "0 or [1e-12, 1e+12]" if (section, name) in ZERO_ALLOWED else "[1e-12, 1e+12]"
 
 
 def test_field_lists_are_complete():
@@ -87,8 +98,9 @@ def test_valid_values_accepted_and_ints_become_floats(cls, section, name):
     v = getattr(obj, name)
     assert v == 3.0
     assert type(v) is float
-    assert getattr(cls(**{name: 1e-9}), name) == 1e-9
-    assert getattr(cls(**{name: 1e9}), name) == 1e9
+    lo, hi = VALID_RANGE.get((section, name), (1e-12, 1e12))
+    assert getattr(cls(**{name: lo}), name) == lo
+    assert getattr(cls(**{name: hi}), name) == hi
 
 
 def test_b_s_zero_mentions_relative_degree():

@@ -86,7 +86,7 @@ def test_bad_ranges(text, log, match):
     ["--k-w", "100:1000:0"],                # count <= 0
     ["--k-w", "1000:100:3"],                # stop below start
     ["--b-w", "300:300:4"],                 # empty range
-    ["--k-w", "0:1000:3", "--linear"],      # k_w must be > 0 (params: workpiece.k_w domain (0, inf))
+    ["--k-w", "0:1000:3", "--linear"],      # k_w must be >= 1e-3 (params: workpiece.k_w domain [1e-3, 1e9])
     ["--b-w=-10:100:3", "--linear"],         # b_w must be >= 0
     ["--controller", "vss,nope"],
     ["--monte-carlo", "-1"],
@@ -101,7 +101,7 @@ def test_bad_input_exits_2(tmp_path, capsys, argv):
 
 def test_physical_domain_message_names_field(tmp_path, capsys):
     rc, _, err = _run_cli(["--k-w", "0:1000:3", "--linear", "--out", str(tmp_path / "o")], capsys)
-    assert rc == 2 and "workpiece.k_w" in err and "(0, inf)" in err
+    assert rc == 2 and "workpiece.k_w" in err and "[0.001, 1e+09] N/m" in err
 
 
 def test_outside_known_box_warns_but_runs(tmp_path, capsys):
