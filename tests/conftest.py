@@ -200,8 +200,8 @@ try:
 
     _common = dict(database=None, deadline=None, suppress_health_check=[HealthCheck.too_slow],
                    print_blob=True)
-    settings.register_profile("ci", max_examples=60, **_common)
-    settings.register_profile("long", max_examples=1500, **_common)
+    settings.register_profile("ci", max_examples=150, **_common)
+    settings.register_profile("long", max_examples=3000, **_common)
     settings.load_profile(_os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 except ImportError:  # pragma: no cover - hypothesis is in the test extra
     pass

@@ -7,8 +7,8 @@ for every value inside it and exit 2 naming the field for every value outside it
 from the documentation). Runs are kept cheap: tiny protocols (20 samples), small sweeps, only the controller and
 estimator kernels the rest of the suite compiles anyway.
 
-Budget: the ``ci`` hypothesis profile (default, tests/conftest.py) draws 60 examples per property; set
-``HYPOTHESIS_PROFILE=long`` for 1,500. With ``GRIPFORCE_FUZZ_REPORT=FILE`` the per-subcommand counts of
+Budget: the ``ci`` hypothesis profile (default, tests/conftest.py) draws 150 examples per property; set
+``HYPOTHESIS_PROFILE=long`` for 3,000. With ``GRIPFORCE_FUZZ_REPORT=FILE`` the per-subcommand counts of
 invocations and tracebacks are written to FILE as JSON at the end of the module.
 """
 
@@ -192,8 +192,8 @@ def test_protocol_lengths_are_bounded(value):
     """Durations: [0, ...] s and at most 10,000,000 samples in all (gripforce.limits); long valid runs are not run
     here (only values that are refused, or tiny ones, reach the engine)."""
     v = _as_float(value)
-    if v is not None and math.isfinite(v) and 0.0 < v < 1.0:
-        value = "0.0005"  # a tiny valid phase
+    if v is not None and math.isfinite(v) and 0.0 <= v <= 1000.0:
+        value = "0.0005"  # possibly valid: replaced by a tiny phase, a long run is not what is under test here
     for flag, field in (("--force-phase-s", "protocol.force_phase_s"),
                         ("--identification-s", "protocol.identification_s")):
         argv = ["simulate", "--identification-s", "0.001", "--force-phase-s", "0.001", f"{flag}={value}"]
