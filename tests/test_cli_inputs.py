@@ -327,15 +327,16 @@ def test_resume_save_traces_is_honoured_or_refused(tmp_path):
 
 # ------------------------------------------------------------------------------------- broken pipe
 def test_broken_pipe_subprocess():
+    """Like `gripforce simulate --json | true`: the reader is gone before the output is written (the interpreter
+    needs far longer to start than we need to close the pipe)."""
     proc = subprocess.Popen([*CLI, "simulate", "--json", *TINY], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert proc.stdout is not None and proc.stderr is not None
-    proc.stdout.read(1)
-    proc.stdout.close()  # like `| head -c1`
+    proc.stdout.close()
     err = proc.stderr.read().decode()
     rc = proc.wait(timeout=600)
     assert "Traceback" not in err and "Exception ignored" not in err, err
-    # The JSON line may fit in the pipe buffer before head exits: then the run succeeds, else a clean error.
-    assert rc == 0 or (rc == 2 and "broken pipe" in err), (rc, err)
+    assert rc == 2 and err.strip() == ("gripforce simulate: error: standard output was closed before all output was "
+                                       "written (broken pipe)"), (rc, err)
 
 
 def test_broken_pipe_in_process(monkeypatch):
