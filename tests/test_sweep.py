@@ -464,8 +464,6 @@ def test_out_dir_layout(tmp_path):
 
 
 def test_help(capsys):
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["sweep", "--help"])
-    assert exc.value.code == 0
+    assert cli.main(["sweep", "--help"]) == 0  # main returns the status, also for --help
     out = capsys.readouterr().out
     assert "--max-overshoot" in out and "--strict" in out and "exit status 1" in out

@@ -71,8 +71,12 @@ class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
         self.command = ""
 
     def emit(self, record: logging.LogRecord) -> None:
-        self.setStream(sys.stderr)
+        self.stream = sys.stderr  # not setStream: that flushes the previous stream, which may be closed by now
         super().emit(record)
+
+    def flush(self) -> None:
+        with contextlib.suppress(ValueError, OSError):  # a captured stream closed after its command
+            super().flush()
 
     def format(self, record: logging.LogRecord) -> str:
         where = f"gripforce {self.command}" if self.command else "gripforce"
