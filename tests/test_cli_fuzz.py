@@ -274,12 +274,15 @@ SCENARIO_FLAGS: dict[str, st.SearchStrategy | None] = {
 }
 
 
+_PATH_MARK = "\x00path:"  # a placeholder no generated text starts with: replaced by the fixture's path
+
+
 def _with_paths(argv: list[str], paths: dict[str, str]) -> list[str]:
-    return [paths[a[len("@"):]] if a.startswith("@") else a for a in argv]
+    return [paths[a[len(_PATH_MARK):]] if a.startswith(_PATH_MARK) else a for a in argv]
 
 
 def _pathflag(paths_keys: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
-    return paths_keys.map(lambda k: "@" + k)
+    return paths_keys.map(lambda k: _PATH_MARK + k)
 
 
 def _fresh_dir(paths: dict[str, str]) -> str:
