@@ -44,7 +44,8 @@ _NAMED = re.compile(r"\b(gripper|model_gripper|workpiece|protocol|sensor|simulat
 def fuzz_run(argv: list[str]) -> Result:
     """Run and account: every invocation is counted per subcommand, every escaped exception recorded."""
     r = run(argv)
-    cmd = argv[0] if argv and not argv[0].startswith("-") else "(top level)"
+    commands = ("plant", "simulate", "sweep", "identify", "codegen", "reproduce")
+    cmd = argv[0] if argv and argv[0] in commands else "(top level)"
     COUNTS[cmd] += 1
     if r.escaped is not None or "Traceback" in r.err:
         TRACEBACKS[cmd] += 1

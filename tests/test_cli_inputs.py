@@ -245,6 +245,12 @@ def test_sweep_file_counts_are_bounded(tmp_path):
     assert_usage_error(run(["sweep", "--sweep-config", str(p), "--out", str(tmp_path / "o")]), "monte_carlo")
     p.write_text('[sweep]\n[sweep.grid]\n"workpiece.k_w" = {start = 100, stop = 1000, count = nan}\n')
     assert_usage_error(run(["sweep", "--sweep-config", str(p), "--out", str(tmp_path / "o")]), "count")
+    # found by the fuzz suite: a 400-digit integer among an axis' values or as a range bound
+    for spec in ("[100, " + "9" * 400 + "]", "{start = 1, stop = " + "9" * 400 + ", count = 2}"):
+        p.write_text('[sweep]\n[sweep.grid]\n"workpiece.k_w" = ' + spec + "\n")
+        line = assert_usage_error(run(["sweep", "--sweep-config", str(p), "--out", str(tmp_path / "o")]),
+                                  "workpiece.k_w")
+        assert "beyond double precision" in line and len(line) < 400
 
 
 # ------------------------------------------------------------------------- extreme numbers in domains

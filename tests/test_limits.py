@@ -28,7 +28,8 @@ def test_every_float_parameter_has_the_magnitude_band(value):
 
 
 def test_zero_stays_allowed_where_it_was():
-    assert Gripper(B_m=0.0).B_m == 0.0 and Workpiece(b_w=0.0).b_w == 0.0 and Sensor(quantization_N=0).quantization_N == 0
+    assert Gripper(B_m=0.0).B_m == 0.0 and Workpiece(b_w=0.0).b_w == 0.0
+    assert Sensor(quantization_N=0).quantization_N == 0
     with pytest.raises(ParameterError, match=r"0 or \[1e-12, 1e\+12\] N\*m\*s/rad"):
         Gripper(B_m=1e-20)
 
@@ -36,7 +37,7 @@ def test_zero_stays_allowed_where_it_was():
 def test_band_on_signed_fields():
     assert Protocol(excitation_offset_V=-3.0).excitation_offset_V == -3.0
     for v in (-1e13, 1e-13, -1e-13):
-        with pytest.raises(ParameterError, match="protocol.excitation_offset_V"):
+        with pytest.raises(ParameterError, match=r"protocol\.excitation_offset_V"):
             Protocol(excitation_offset_V=v)
 
 
@@ -51,9 +52,9 @@ def test_workpiece_physical_domains(field, lo, hi):
 
 def test_box_lies_in_the_workpiece_domains():
     assert Box(k_w_min=1e-3, k_w_max=1e9).k_w_max == 1e9
-    with pytest.raises(ParameterError, match="box.k_w_max"):
+    with pytest.raises(ParameterError, match=r"box\.k_w_max"):
         Box(k_w_max=1e10)
-    with pytest.raises(ParameterError, match="box.b_w_min"):
+    with pytest.raises(ParameterError, match=r"box\.b_w_min"):
         Box(b_w_min=-1.0)
 
 
@@ -79,7 +80,7 @@ def test_protocol_sample_bound_is_checked_before_allocation():
     with pytest.raises(ParameterError) as info:
         Scenario(protocol=Protocol(identification_s=1.0, force_phase_s=999.0001))
     assert info.value.field == "protocol.force_phase_s" and "10,000,000 samples" in str(info.value)
-    with pytest.raises(ParameterError, match="protocol.identification_s"):
+    with pytest.raises(ParameterError, match=r"protocol\.identification_s"):
         Scenario(protocol=Protocol(identification_s=11.0, force_phase_s=0.0),  # 11,000,000 samples at 1 us
                  simulation=SimulationConfig(sample_period_s=1e-6))
 
@@ -145,7 +146,7 @@ def test_case_index_is_not_coerced(case_index):
 
 def test_sensor_seed_is_an_integer():
     for bad in (1.5, 2.0, True, 2**63):
-        with pytest.raises(ParameterError, match="sensor.seed"):
+        with pytest.raises(ParameterError, match=r"sensor\.seed"):
             Sensor(seed=bad)
 
 

@@ -74,7 +74,9 @@ def _log_time_axes(ax: Any, title: str, legend: bool = False, ncol: int = 1) -> 
 
 
 def _rel(est: np.ndarray, true: float) -> np.ndarray:
-    return np.abs(np.asarray(est, dtype=float) - true) / abs(true)
+    # A true value of 0 (b_w = 0 is valid) gives inf/nan: reported as such, without a warning on stderr.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.abs(np.asarray(est, dtype=float) - true) / abs(true)
 
 
 def _time_to_tol(err: np.ndarray, Ts: float, tol: float = TOLERANCE) -> float | None:

@@ -79,12 +79,21 @@ def check_sweep_file(path: str) -> None:
     if not isinstance(grid, Mapping):
         return
     for axis, spec in grid.items():
-        if isinstance(spec, Mapping) and "count" in spec:
-            c = spec["count"]
+        name = f"{where} grid {short_repr(axis)}"
+        if isinstance(spec, Mapping):
+            c = spec.get("count")
             if isinstance(c, int) and not isinstance(c, bool):
-                check_count(f"{where} grid {short_repr(axis)} count", c, 1, MAX_CASES)
-        elif isinstance(spec, list) and len(spec) > MAX_CASES:
-            raise ConfigError(f"{where} grid {short_repr(axis)}: {len(spec):,} values; at most {MAX_CASES:,}")
+                check_count(f"{name} count", c, 1, MAX_CASES)
+            values = [spec.get("start"), spec.get("stop")]
+        elif isinstance(spec, list):
+            if len(spec) > MAX_CASES:
+                raise ConfigError(f"{name}: {len(spec):,} values; at most {MAX_CASES:,}")
+            values = spec
+        else:
+            continue
+        for v in values:  # an integer beyond double range (a 400-digit TOML integer) cannot become a float
+            if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 2**1023:
+                raise ConfigError(f"{name}: {short_repr(v)} is beyond double precision")
 
 
 def _check_scheduler(address: str) -> None:
