@@ -16,10 +16,10 @@ import time
 
 import numba
 import numpy as np
-from gripforce.engine import _borrow
-from gripforce.estimators._kernel import est_set_input, est_update
 
+from gripforce.engine import _borrow
 from gripforce.estimators import ESTIMATORS, build_estimator
+from gripforce.estimators._kernel import est_set_input, est_update
 from gripforce.params import SOFT
 from gripforce.plant import Plant
 from gripforce.simulate import multisine
