@@ -279,7 +279,14 @@ _PATH_MARK = "\x00path:"  # a placeholder no generated text starts with: replace
 
 
 def _with_paths(argv: list[str], paths: dict[str, str]) -> list[str]:
-    return [paths[a[len(_PATH_MARK):]] if a.startswith(_PATH_MARK) else a for a in argv]
+    """Replace the placeholders, also in the ``--flag=VALUE`` form."""
+    out = []
+    for a in argv:
+        if _PATH_MARK in a:
+            head, _, key = a.partition(_PATH_MARK)
+            a = head + paths[key]
+        out.append(a)
+    return out
 
 
 def _pathflag(paths_keys: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
