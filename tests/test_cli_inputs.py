@@ -362,3 +362,15 @@ def test_broken_pipe_in_process(monkeypatch):
     monkeypatch.setattr(sys, "stderr", err)
     assert main(["plant", "--json"]) == 2
     assert "broken pipe" in err.getvalue() and "Traceback" not in err.getvalue()
+
+
+def test_excitation_file_empty_or_not_numbers(tmp_path):
+    p = tmp_path / "u.txt"
+    p.write_text("# only a comment\n\n")
+    r = run(["identify", "--duration", "0.001", "--excitation-file", str(p)])
+    assert "no values" in assert_usage_error(r, "--excitation-file") and "Warning" not in r.err
+    p.write_text("0.1\nabc\n")
+    assert "not a column of numbers" in assert_usage_error(
+        run(["identify", "--duration", "0.001", "--excitation-file", str(p)]), "--excitation-file")
+    p.write_text("0.1\n0.2\n")  # 2 values for a 10-sample experiment (0.001 s at 1e-4 s)
+    assert_usage_error(run(["identify", "--duration", "0.001", "--excitation-file", str(p)]), "excitation")

@@ -35,6 +35,8 @@ def _load_excitation(path: str) -> np.ndarray:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise UsageError(f"--excitation-file {shown}: not UTF-8 text") from None
+    if not any(line.split("#", 1)[0].strip() for line in text.splitlines()):
+        raise UsageError(f"--excitation-file {shown}: no values (expected one value per line)")
     try:
         data = np.loadtxt(io.StringIO(text), dtype=float, comments="#", delimiter=None, ndmin=1)
     except ValueError as exc:
