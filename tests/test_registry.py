@@ -30,8 +30,7 @@ def test_the_registry_is_the_one_list(capsys):
     assert estimators.names()[:4] == BUILTIN_ESTIMATORS
     for name in controllers.names():
         assert registry.get("controller", name).config.__name__ in controllers.__all__
-    with pytest.raises(SystemExit):
-        main(["simulate", "--help"])
+    assert main(["simulate", "--help"]) == 0  # help is a success, returned like every other exit status
     text = " ".join(capsys.readouterr().out.split())
     for name in (*controllers.names(), *estimators.names()):
         assert f"{name}:" in text, name

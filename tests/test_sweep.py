@@ -86,7 +86,7 @@ def test_bad_ranges(text, log, match):
     ["--k-w", "100:1000:0"],                # count <= 0
     ["--k-w", "1000:100:3"],                # stop below start
     ["--b-w", "300:300:4"],                 # empty range
-    ["--k-w", "0:1000:3", "--linear"],      # k_w must be > 0 (params: workpiece.k_w domain (0, inf))
+    ["--k-w", "0:1000:3", "--linear"],      # k_w must be >= 1e-3 (params: workpiece.k_w domain [1e-3, 1e9])
     ["--b-w=-10:100:3", "--linear"],         # b_w must be >= 0
     ["--controller", "vss,nope"],
     ["--monte-carlo", "-1"],
@@ -101,7 +101,7 @@ def test_bad_input_exits_2(tmp_path, capsys, argv):
 
 def test_physical_domain_message_names_field(tmp_path, capsys):
     rc, _, err = _run_cli(["--k-w", "0:1000:3", "--linear", "--out", str(tmp_path / "o")], capsys)
-    assert rc == 2 and "workpiece.k_w" in err and "(0, inf)" in err
+    assert rc == 2 and "workpiece.k_w" in err and "[0.001, 1e+09] N/m" in err
 
 
 def test_outside_known_box_warns_but_runs(tmp_path, capsys):
@@ -464,8 +464,6 @@ def test_out_dir_layout(tmp_path):
 
 
 def test_help(capsys):
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["sweep", "--help"])
-    assert exc.value.code == 0
+    assert cli.main(["sweep", "--help"]) == 0  # main returns the status, also for --help
     out = capsys.readouterr().out
     assert "--max-overshoot" in out and "--strict" in out and "exit status 1" in out
