@@ -168,3 +168,12 @@ def test_an_installed_plug_in_registers_through_its_entry_point(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_the_default_controller_is_the_recommended_one() -> None:
+    """Issue #16: a user who does not know the workpiece gets the controller the docs and --help recommend."""
+    from gripforce.scenario import Scenario
+
+    assert controllers.RECOMMENDED == "vss-ao-online"
+    assert Scenario().controller == controllers.RECOMMENDED
+    assert Scenario().estimator == "physical"  # the controller uses an estimator; the default one is physical

@@ -389,3 +389,23 @@ def test_trapezoid_metrics_refer_to_where_the_reference_ends() -> None:
     """A trapezoid returns to the start force: the steady-state error is measured against that."""
     res = simulate(scenario=Scenario(protocol=Protocol(reference="trapezoid")))
     assert abs(res.metrics["steady_state_error_N"]) < 1e-3
+
+
+def test_the_absolute_level_overshoot_and_its_convention() -> None:
+    """Issue #16: both overshoots are reported and related as OS_abs = OS_inc (r - y0) / r.
+
+    References: the relation follows from the two definitions (step_info on the increment from y0, and the
+    absolute level r); the spec's §6 table expects about 0.4 % on the absolute level for the switching VSS.
+    """
+    from gripforce.params import SOFT
+
+    res = simulate(scenario=Scenario(controller="vss", workpiece=SOFT))
+    y0 = float(res.signals["y_true_N"][res.k_force])
+    r = res.scenario.protocol.force_N
+    assert 0.5 < y0 < r  # the force phase starts from the identification's preload, not from 0
+    expected = res.metrics["overshoot_pct"] * (r - y0) / r
+    assert res.overshoot_abs_pct == pytest.approx(expected, rel=1e-9)
+    assert 0.3 < res.overshoot_abs_pct < 0.5  # spec §6: "≈ 0.4 %"
+    summary = res.summary()
+    assert summary["overshoot_abs_pct"] == res.overshoot_abs_pct
+    assert "step_info" in summary["overshoot_convention"] and "absolute level" in summary["overshoot_convention"]

@@ -75,6 +75,10 @@ def test_ranges_log_and_linear():
     ("100:1000", True, "START:STOP:COUNT"),
     ("a:1000:5", True, "not a number"),
     ("100:1000:2.5", True, "integer"),
+    ("100:1000:nan", True, "integer"),
+    ("100:1000:inf", True, "integer"),
+    ("100:1000:1e9", True, r"count must be in \[1, 1,000,000\]"),
+    ("1e400:1000:3", True, "finite number"),
     ("0:1000:5", True, "log spacing needs start > 0"),
 ])
 def test_bad_ranges(text, log, match):
@@ -467,3 +471,38 @@ def test_help(capsys):
     assert cli.main(["sweep", "--help"]) == 0  # main returns the status, also for --help
     out = capsys.readouterr().out
     assert "--max-overshoot" in out and "--strict" in out and "exit status 1" in out
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"monte_carlo": 2.7}, "sweep.monte_carlo"),  # a float count is refused, not rounded to 2
+    ({"monte_carlo": True}, "sweep.monte_carlo"),
+    ({"chunk_size": 0}, "sweep.chunk_size"),
+    ({"chunk_size": 12.0}, "sweep.chunk_size"),
+    ({"workers": 0}, "sweep.workers"),
+    ({"save_traces": -1}, "sweep.save_traces"),
+    ({"save_traces": 1.5}, "sweep.save_traces"),
+    ({"scheduler_timeout_s": math.inf}, "sweep.scheduler_timeout_s"),
+    ({"scheduler_timeout_s": 0.0}, "sweep.scheduler_timeout_s"),
+])
+def test_sweep_api_checks_counts_instead_of_coercing(kwargs, field):
+    with pytest.raises(ParameterError, match=field.replace(".", r"\.")):
+        sweep(controllers="pi", k_w=[100.0], b_w=[100.0], **kwargs)
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1", "tcp://127.0.0.1:99999", "tcp://:8786"])
+def test_scheduler_address_needs_host_and_port(address):
+    with pytest.raises(ConfigError, match="HOST:PORT"):
+        sweep(controllers="pi", k_w=[100.0], b_w=[100.0], scheduler=address, scheduler_timeout_s=1.0)
+
+
+def test_resume_keeps_the_traces_setting_on_disk(tmp_path):
+    """The manifest says how many traces exist; a resume asking for more keeps what the finished parts hold."""
+    out = tmp_path / "o"
+    sweep(controllers="pi", k_w="100:10000:3", b_w=[100.0], out=out, save_traces=1)
+    messages: list[str] = []
+    sweep(controllers="pi", k_w="100:10000:3", b_w=[100.0], out=out, save_traces=3, resume=True,
+          log=messages.append)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["save_traces"] == 1
+    assert sorted(p.name for p in (out / "traces").glob("*.parquet")) == ["trace-0000000.parquet"]
+    assert any("save_traces 1" in m for m in messages)

@@ -124,7 +124,7 @@ def canonical_from_tf(
     out = np.empty(8)
     # The compiled closed form's source run as plain Python: the same operations, bit for bit, without compiling
     # it for a call made once per set-up.
-    canonical_closed_form_at.py_func(n, 0, d, 0, lam, 0, out, 0, 4)
+    getattr(canonical_closed_form_at, "py_func", canonical_closed_form_at)(n, 0, d, 0, lam, 0, out, 0, 4)
     return out[:4].copy(), out[4:].copy()
 
 

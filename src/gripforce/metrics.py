@@ -551,13 +551,13 @@ def hf_window_needs_fft(n: int, Ts: float, steady_fraction: float, cutoff_Hz: fl
     """Whether the hf RMS of the steady window of an ``n``-sample force window takes the chirp-z path."""
     if n <= 0:
         return False
-    ns = n - steady_window_start.py_func(n, steady_fraction)
+    ns = n - getattr(steady_window_start, "py_func", steady_window_start)(n, steady_fraction)  # plain: no JIT
     kmax = ns // 2
     df = 1.0 / (ns * Ts)
     klow = 0
     while klow < kmax and (klow + 1) * df <= cutoff_Hz:
         klow += 1
-    return bool(hf_uses_fft.py_func(ns, klow, kmax - klow))
+    return bool(getattr(hf_uses_fft, "py_func", hf_uses_fft)(ns, klow, kmax - klow))
 
 
 # ----------------------------------------------------------------------------------------------------------

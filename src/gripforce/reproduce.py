@@ -26,14 +26,16 @@ def run_all() -> dict[tuple[str, str], SimulationResult]:
 
 
 def format_table(results: dict[tuple[str, str], SimulationResult]) -> str:
-    """A fixed-width table of the key metrics."""
-    cols = [("overshoot_pct", "OS %", "{:8.3f}"), ("settling_time_s", "ts2% s", "{:8.3f}"),
+    """A fixed-width table of the key metrics. ``OS %`` is step_info's overshoot on the step increment (from the
+    force at the start of the force phase), ``OSabs %`` the overshoot on the absolute 10 N level that the spec's
+    expected values use (see :data:`gripforce.sim.results.OVERSHOOT_CONVENTION`)."""
+    cols = [("overshoot_pct", "OS %", "{:8.3f}"), ("overshoot_abs_pct", "OSabs %", "{:8.3f}"), ("settling_time_s", "ts2% s", "{:8.3f}"),
             ("steady_state_error_N", "sse N", "{:9.1e}"), ("ripple_N", "ripple N", "{:9.1e}"),
             ("u_hf_rms_V", "u>50Hz V", "{:9.3f}"), ("u_reversals_per_s", "rev/s", "{:7.0f}")]
     head = f"{'controller':13s} {'piece':5s} " + " ".join(f"{h:>{len(f.format(0.0))}s}" for _, h, f in cols)
     lines = [head, "-" * len(head)]
     for (ctrl, label), r in results.items():
-        vals = " ".join(f.format(r.metrics[k]) for k, _, f in cols)
+        vals = " ".join(f.format(r.overshoot_abs_pct if k == "overshoot_abs_pct" else r.metrics[k]) for k, _, f in cols)
         lines.append(f"{ctrl:13s} {label:5s} {vals}")
     return "\n".join(lines)
 
@@ -60,9 +62,10 @@ def reproduce(out_dir: str | Path, *, format: str = "png", dpi: float = 300.0) -
     csv_path = d / "metrics.csv"
     with csv_path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["controller", "estimator", "workpiece", "k_w", "b_w", "termination", *METRIC_NAMES])
+        w.writerow(["controller", "estimator", "workpiece", "k_w", "b_w", "termination", *METRIC_NAMES,
+                    "overshoot_abs_pct"])
         for (ctrl, label), r in results.items():
             wp = r.scenario.workpiece
             w.writerow([ctrl, r.scenario.estimator, label, wp.k_w, wp.b_w, r.termination,
-                        *(repr(r.metrics[m]) for m in METRIC_NAMES)])
+                        *(repr(r.metrics[m]) for m in METRIC_NAMES), repr(r.overshoot_abs_pct)])
     return [fig3, fig4, csv_path], format_table(results)

@@ -59,6 +59,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"  termination            {res.termination}")
     for key, val in res.metrics.items():
         print(f"  {key:22s} {val:.6g}")
+    print(f"  {'overshoot_abs_pct':22s} {res.overshoot_abs_pct:.6g}   (overshoot_pct is on the step increment, "
+          f"overshoot_abs_pct on the {sc.protocol.force_N:g} N level)")
     for key in ("k_w", "b_w", "m_w"):
         if res.identified[key] is not None:
             print(f"  identified {key:11s} {res.identified[key]:.6g}")
@@ -94,9 +96,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         csv_path = next(p for p in final if p.suffix == ".csv")
         with csv_path.open(newline="", encoding="utf-8") as fh:
             rows = [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(fh)]
-        print_json({"out": str(out), "files": [str(p) for p in final], "results": rows})
+        from gripforce.sim.results import OVERSHOOT_CONVENTION
+
+        print_json({"out": str(out), "files": [str(p) for p in final], "results": rows,
+                    "overshoot_convention": OVERSHOOT_CONVENTION})
         return 0
     print(table)
+    print("OS %: overshoot on the step increment (python-control step_info); OSabs %: on the 10 N level (spec)")
     print()
     for p in final:
         print(f"wrote {p}")

@@ -167,7 +167,7 @@ def expm(M: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(M)):
         raise ValueError("expm needs a finite matrix")
     _calls += 1
-    plain = _calls <= _PLAIN_CALLS and not _expm.signatures
+    plain = _calls <= _PLAIN_CALLS and not getattr(_expm, "signatures", ())  # none: NUMBA_DISABLE_JIT
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is detected below, as in the compiled code
         E = _expm_plain(M) if plain else _expm(M)
     if not np.all(np.isfinite(E)):

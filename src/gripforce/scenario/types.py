@@ -75,7 +75,7 @@ class Scenario:
     gripper: Gripper = field(default_factory=Gripper)
     model_gripper: Gripper | None = None
     workpiece: Workpiece = SOFT
-    controller: str = "vss-ao"
+    controller: str = "vss-ao-online"  # == controllers.RECOMMENDED (tested): the pick for an unknown workpiece
     controller_config: Any = None
     estimator: str | None = None
     estimator_config: Any = None

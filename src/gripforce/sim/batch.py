@@ -59,7 +59,7 @@ def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None 
     Parameters
     ----------
     scenario : Scenario, optional
-        The base scenario (default: the reference protocol, ``vss-ao`` with the physical estimator, soft
+        The base scenario (default: the reference protocol, ``vss-ao-online`` with the physical estimator, soft
         workpiece).
     excitation : ndarray, optional
         A user-given identification input [V], one value per sample of the identification phase.

@@ -15,7 +15,12 @@ from gripforce.scenario.toml import json_safe
 from gripforce.scenario.types import Scenario
 from gripforce.sim.engine import TERMINATIONS
 
-__all__ = ["BatchResult", "SimulationResult"]
+__all__ = ["OVERSHOOT_CONVENTION", "BatchResult", "SimulationResult"]
+
+OVERSHOOT_CONVENTION = ("overshoot_pct: python-control step_info on the step increment, "
+                        "100 (max y - r) / (r - y0) with y0 the force at the start of the force phase; "
+                        "overshoot_abs_pct: on the absolute level, 100 (max y - r) / r (the spec's expected values)")
+"""How the two overshoots are measured; stated in every ``--json`` output and ``metrics.json``."""
 
 
 def _version() -> str:
@@ -45,11 +50,31 @@ class SimulationResult:
         df = pd.DataFrame({"t_s": self.time_s, **self.signals})
         return df.set_index("t_s")
 
+    @property
+    def overshoot_abs_pct(self) -> float:
+        """Overshoot on the absolute level [%]: ``100 max(0, max y - r) / r`` over the force phase, with ``y`` the
+        true force and ``r`` the reference where it ends; NaN if the run did not complete.
+
+        ``metrics["overshoot_pct"]`` is step_info's, on the increment from the force ``y0`` at the start of the
+        force phase: the two relate as ``overshoot_abs_pct = overshoot_pct (r - y0) / r``. The spec's expected
+        values (e.g. 0.4 % for the switching VSS after the 4 N preload) are on the absolute level.
+        """
+        if self.termination != "completed":
+            return float("nan")
+        y = self.signals["y_true_N"][self.k_force:self.steps]
+        r = float(self.signals["y_ref_N"][self.steps - 1])
+        if y.size == 0 or not np.isfinite(r) or r == 0.0:
+            return float("nan")
+        return max(0.0, 100.0 * (float(np.max(y)) - r) / abs(r))
+
     def summary(self) -> dict[str, Any]:
-        """The ``gripforce simulate --json`` object."""
+        """The ``gripforce simulate --json`` object: names, termination, metrics, both overshoots and their
+        convention, identified workpiece."""
         out: dict[str, Any] = {"controller": self.scenario.controller, "estimator": self.scenario.estimator,
                                "termination": self.termination}
         out.update(self.metrics)
+        out["overshoot_abs_pct"] = self.overshoot_abs_pct
+        out["overshoot_convention"] = OVERSHOOT_CONVENTION
         out.update(self.identified)
         return out
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from gripforce import registry
 from gripforce.errors import ConfigError
+from gripforce.limits import MAX_CASES
 from gripforce.params import Gripper, Workpiece
 from gripforce.scenario.types import Protocol, Sensor, SimulationConfig
 
@@ -22,6 +23,13 @@ GROUP_SECTIONS = ("protocol", "simulation")  # a batch shares these: their axes 
 
 
 # ----------------------------------------------------------------------------------------------- ranges
+def _finite(v: int | float) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond double range
+        return False
+
+
 def make_range(start: Any, stop: Any, count: Any, log: bool = True, name: str = "range") -> tuple[float, ...]:
     """``count`` values from ``start`` to ``stop`` inclusive, log-spaced (default) or linear.
 
@@ -29,13 +37,15 @@ def make_range(start: Any, stop: Any, count: Any, log: bool = True, name: str = 
     (``start == stop`` with ``count > 1``) or log spacing with ``start <= 0``.
     """
     for what, v in (("start", start), ("stop", stop)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(f"{name}: {what} must be a finite number, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+            raise ConfigError(f"{name}: {what} must be a finite number, got {str(v)[:40]!r}")
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or isinstance(count, float):
         raise ConfigError(f"{name}: count must be an integer, got {count!r}")
-    start, stop, count = float(start), float(stop), int(count)
     if count < 1:
         raise ConfigError(f"{name}: count must be >= 1, got {count}")
+    if count > MAX_CASES:
+        raise ConfigError(f"{name}: count must be in [1, {MAX_CASES:,}], got {str(count)[:40]}")
+    start, stop, count = float(start), float(stop), int(count)
     if stop < start:
         raise ConfigError(f"{name}: stop {stop:g} is below start {start:g}")
     if count == 1:
@@ -73,7 +83,7 @@ def parse_range(text: str, *, log: bool = True, name: str = "range", need_count:
         c_f = float(parts[2])
     except ValueError:
         raise ConfigError(f"{name}: not a number in range {text!r}; expected START:STOP:COUNT") from None
-    if c_f != int(c_f):
+    if not math.isfinite(c_f) or c_f != int(c_f):  # int(nan) and int(inf) raise: say what is wrong instead
         raise ConfigError(f"{name}: count must be an integer, got {parts[2]!r}")
     return make_range(a, b, int(c_f), log=log, name=name)
 

@@ -49,9 +49,18 @@ def connect(scheduler: str | None, workers: int | None, timeout_s: float) -> tup
     if scheduler is not None:
         if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
             raise ConfigError(f"--scheduler {scheduler!r}: expected tcp://HOST:PORT")
+        if scheduler.startswith(("tcp://", "tls://")):
+            from urllib.parse import urlsplit
+
+            try:
+                port = urlsplit(scheduler).port
+            except ValueError:  # a port that is not a number or beyond 65535
+                port = None
+            if port is None or not urlsplit(scheduler).hostname:
+                raise ConfigError(f"--scheduler {scheduler!r}: expected tcp://HOST:PORT (a host and a port 0-65535)")
         try:
             client = Client(scheduler, timeout=timeout_s)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"cannot reach the Dask scheduler {scheduler} within {timeout_s:g} s: {exc}") from None
         n_workers = len(client.scheduler_info().get("workers", {}))
         return client, None, {"backend": "dask", "scheduler": scheduler, "workers": n_workers}

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from gripforce.errors import ConfigError, ParameterError
-from gripforce.params import KNOWN_BOX, Box
+from gripforce.errors import ConfigError
+from gripforce.limits import MAX_CHUNK_SIZE, MAX_SCHEDULER_TIMEOUT_S, MAX_WORKERS, check_count
+from gripforce.params import KNOWN_BOX, Box, check_value
 from gripforce.scenario import check_writable_dir
 from gripforce.sweep.axes import Axis, make_range, parse_range
 from gripforce.sweep.backends import connect, run_chunks
@@ -80,12 +81,17 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
         if isinstance(controllers, str):
             controllers = [c.strip() for c in controllers.split(",") if c.strip()]
         spec = SweepSpec(base=base, controllers=tuple(controllers or ()), estimator=estimator, axes=tuple(axes),
-                         monte_carlo=int(monte_carlo), box=box, seed=int(seed),
-                         gripper_uncertainty=float(gripper_uncertainty))
-    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
-        raise ParameterError("sweep.workers", workers, "an integer >= 1")
-    if save_traces < 0:
-        raise ParameterError("sweep.save_traces", save_traces, "an integer >= 0")
+                         monte_carlo=check_count("sweep.monte_carlo", monte_carlo), box=box, seed=seed,
+                         gripper_uncertainty=gripper_uncertainty)
+    # Counts are checked, never coerced: int(2.7) would silently run a different sweep than the one asked for.
+    if workers is not None:
+        check_count("sweep.workers", workers, 1, MAX_WORKERS)
+    if chunk_size is not None:
+        check_count("sweep.chunk_size", chunk_size, 1, MAX_CHUNK_SIZE)
+    save_traces = check_count("sweep.save_traces", save_traces)
+    timeout = check_value("sweep.scheduler_timeout_s", scheduler_timeout_s,
+                          {"unit": "s", "lo": 0.0, "hi": MAX_SCHEDULER_TIMEOUT_S, "lo_open": True, "hi_open": False,
+                           "why_lo": ""})
     if progress is None:
         progress = default_enabled()
     tmp = None
@@ -103,13 +109,13 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
                 info = {"backend": "dask", "scheduler": str(client.scheduler.address),
                         "workers": len(client.scheduler_info().get("workers", {}))}
             elif workers is not None or scheduler is not None:
-                client, cluster, info = connect(scheduler, workers, scheduler_timeout_s)
+                client, cluster, info = connect(scheduler, workers, timeout)
                 own_client = True
             else:
                 info = {"backend": "in-process"}
             result = _sweep_into(spec, d, chunk_size=chunk_size, resume=resume, client=client, info=info,
                                  save_traces=int(save_traces), progress=bool(progress), log=log or (lambda m: None),
-                                 worker_timeout_s=float(scheduler_timeout_s))
+                                 worker_timeout_s=timeout)
             if tmp is not None:
                 result.to_dataframe()
                 result.out_dir = None
@@ -175,6 +181,11 @@ def _sweep_into(spec: SweepSpec, d: Path, *, chunk_size: int | None, resume: boo
         if chunk_size is not None and chunk_size != on_disk:
             log(f"resume: keeping the chunk size on disk ({on_disk}), not {chunk_size}")
         chunk_size = on_disk
+        old_traces = old.get("save_traces", 0)
+        if isinstance(old_traces, int) and not isinstance(old_traces, bool) and old_traces != save_traces:
+            # The finished parts were computed with the old count: the manifest must describe what is on disk.
+            log(f"resume: keeping the traces setting on disk (save_traces {old_traces}), not {save_traces}")
+            save_traces = old_traces
     elif resume and store.parts.is_dir() and any(store.parts.glob("part-*.parquet")):
         raise ConfigError(f"cannot resume: {d} has parts but no manifest.json")
     chunk_size = int(chunk_size or DEFAULT_CHUNK_SIZE)
