@@ -29,7 +29,8 @@ def format_table(results: dict[tuple[str, str], SimulationResult]) -> str:
     """A fixed-width table of the key metrics. ``OS %`` is step_info's overshoot on the step increment (from the
     force at the start of the force phase), ``OSabs %`` the overshoot on the absolute 10 N level that the spec's
     expected values use (see :data:`gripforce.sim.results.OVERSHOOT_CONVENTION`)."""
-    cols = [("overshoot_pct", "OS %", "{:8.3f}"), ("overshoot_abs_pct", "OSabs %", "{:8.3f}"), ("settling_time_s", "ts2% s", "{:8.3f}"),
+    cols = [("overshoot_pct", "OS %", "{:8.3f}"), ("overshoot_abs_pct", "OSabs %", "{:8.3f}"),
+            ("settling_time_s", "ts2% s", "{:8.3f}"),
             ("steady_state_error_N", "sse N", "{:9.1e}"), ("ripple_N", "ripple N", "{:9.1e}"),
             ("u_hf_rms_V", "u>50Hz V", "{:9.3f}"), ("u_reversals_per_s", "rev/s", "{:7.0f}")]
     head = f"{'controller':13s} {'piece':5s} " + " ".join(f"{h:>{len(f.format(0.0))}s}" for _, h, f in cols)
