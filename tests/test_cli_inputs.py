@@ -335,7 +335,8 @@ def test_resume_save_traces_is_honoured_or_refused(tmp_path):
 def test_broken_pipe_subprocess():
     """Like `gripforce simulate --json | true`: the reader is gone before the output is written (the interpreter
     needs far longer to start than we need to close the pipe)."""
-    proc = subprocess.Popen([*CLI, "simulate", "--json", *TINY], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # -q: no notice (such as the first run's "compiling ...") beside the one error line checked below
+    proc = subprocess.Popen([*CLI, "simulate", "-q", "--json", *TINY], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert proc.stdout is not None and proc.stderr is not None
     proc.stdout.close()
     err = proc.stderr.read().decode()

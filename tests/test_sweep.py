@@ -162,7 +162,7 @@ def test_case_enumeration_and_columns(tmp_path):
 def test_sweep_matches_single_simulation_and_spec():
     r = sweep(controllers="vss-ao", k_w=[500.0], b_w=[100.0])
     row = r.to_dataframe().iloc[0]
-    one = simulate()  # the default scenario: vss-ao, physical estimator, soft workpiece
+    one = simulate(controller="vss-ao")  # the default scenario but vss-ao: physical estimator, soft workpiece
     for k, v in one.metrics.items():
         assert row[k] == v or (math.isnan(v) and math.isnan(row[k]))
     assert row["k_w_hat"] == one.identified["k_w"]
@@ -309,7 +309,8 @@ def test_resume_refuses_a_different_sweep(tmp_path, capsys):
 
 
 # 3000 cases, 600 chunks: a few seconds even with the compiled kernel, so a signal lands mid-run.
-_KILL_ARGV = ["--k-w", "100:10000:100", "--b-w", "100:1000:30", "--noise-std", "0.01", "--seed", "5",
+_KILL_ARGV = ["--controller", "vss-ao", "--k-w", "100:10000:100", "--b-w", "100:1000:30", "--noise-std", "0.01",
+              "--seed", "5",
               "--chunk-size", "5", "--quiet", "--no-plots"]
 
 

@@ -278,7 +278,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         save_traces = _save_traces(args, spec, out)
         res = sweep(spec=spec, out=out, chunk_size=args.chunk_size, resume=args.resume, workers=args.workers,
                     scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout, save_traces=save_traces,
-                    progress=progress, log=log.info)
+                    progress=progress, log=log.warning)  # damage found on disk: shown even with -q
         figures: list[str] = []
         if not args.no_plots:
             figures = _plots(res, out, args.format, thresholds)

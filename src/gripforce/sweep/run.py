@@ -66,6 +66,9 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
         Keep the full traces of the first K cases of each controller in ``out/traces/``.
     progress : bool, optional
         Progress bar (default: on a terminal or in a notebook; ``tqdm.auto`` if installed).
+    log : callable, optional
+        Receives one line per thing found on disk that a resume repairs or overrides (a damaged part recomputed,
+        the chunk size or traces setting kept from the manifest); the CLI shows them as warnings.
     """
     if spec is None:
         axes: list[Axis] = []
