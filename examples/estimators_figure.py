@@ -1,22 +1,23 @@
 """Figure and figures for docs/estimators.md: the three estimators compared honestly.
 
-Writes ``docs/img/estimators.png`` and prints every number quoted on that page (convergence times, final
-errors, noise sensitivity, regressor condition numbers, gradient-law time constants).
+Writes ``estimators.png`` into ``--img-dir`` (default docs/img) and prints every number quoted on that page
+(convergence times, final errors, noise sensitivity over the 5 x 5 box grid and ``--seeds`` noise seeds (default
+20; the worst case is over all of them), regressor condition numbers, gradient-law time constants).
 
-Run: ``.venv/bin/python examples/estimators_figure.py [--out docs/img/estimators.png] [--seeds 8]``
+Run: ``.venv/bin/python examples/estimators_figure.py [--seeds 20] [--quick] [--img-dir DIR]``
 """
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
+import time
 
 import numpy as np
+from _studies import check_args, parser
 
+from gripforce import estimators
 from gripforce.canonical import canonical_from_workpiece
-from gripforce.estimators import ESTIMATORS, Estimator, PaperConfig
-from gripforce.estimators import _kernel as K
-from gripforce.identify import identify
+from gripforce.estimators import Estimator, PaperConfig, PhysicalConfig
+from gripforce.identify import identify, workpieces_from_thetas
 from gripforce.params import HARD, KNOWN_BOX, SOFT, Gripper, Workpiece
 from gripforce.plant import Plant
 from gripforce.simulate import Protocol, Scenario, Sensor, multisine, simulate_batch
@@ -24,6 +25,7 @@ from gripforce.simulate import Protocol, Scenario, Sensor, multisine, simulate_b
 Ts = 1e-4
 LAM = np.array([200.0, 5.0, 50.0, 500.0])  # lambda_1..4, the estimators' defaults (spec §4.1)
 CASES = {"soft": SOFT, "hard": HARD}
+ESTIMATORS = tuple(n for n in estimators.names() if n != "none")  # the registered ones that estimate
 NOISES = (0.0, 0.001, 0.003, 0.01, 0.03)
 GRID = [Workpiece(k_w=float(k), b_w=float(b)) for k in np.geomspace(KNOWN_BOX.k_w_min, KNOWN_BOX.k_w_max, 5)
         for b in np.geomspace(KNOWN_BOX.b_w_min, KNOWN_BOX.b_w_max, 5)]
@@ -46,22 +48,20 @@ def regressors(wp: Workpiece, T: float = 1.0) -> dict[str, np.ndarray]:
     u = multisine(np.arange(n) * Ts)
     rls = Estimator.create("rls", sample_period_s=Ts)
     phy = Estimator.create("physical", sample_period_s=Ts)
-    zeta = np.empty(8)
+    r_map = phy.built.params["r"][0]
     out = {"omega": np.empty((n, 8)), "zeta": np.empty((n, 8)), "physical": np.empty((n, 3))}
     x = np.zeros(4)
     for k in range(n):
         y = float(C @ x)
-        rls.update(u[k], y, adapt=False)
-        phy.update(u[k], y, adapt=False)
-        es = rls.state
-        v, w = es[K.S_V:K.S_V + 4], es[K.S_W:K.S_W + 4]
-        # zeta = omega/(s + lambda1) by partial fractions: v_i/(s + lambda1) = (v_i - v_1)/(lambda1 - lambda_i)
-        zeta[0], zeta[4] = v[0], w[0]
-        zeta[1:4] = (v[1:] - v[0]) / (LAM[0] - LAM[1:])
-        zeta[5:8] = (w[1:] - w[0]) / (LAM[0] - LAM[1:])
-        out["zeta"][k] = zeta
-        out["omega"][k] = [y, *es[K.S_V + 1:K.S_V + 4], es[K.S_UPREV2], *es[K.S_W + 1:K.S_W + 4]]
-        out["physical"][k] = phy.state[K.S_PHY_REG + 1:K.S_PHY_REG + 4]
+        rls.update(y, u[k], adapt=False)
+        phy.update(y, u[k], adapt=False)
+        v, w = rls.output["v"][0], rls.output["w"][0]
+        # The estimator's own zeta = omega/(s + lambda1) (partial fractions of the filter bank); omega's input
+        # entry is the input held on the last interval, u[k-1], which after this sample's input is uprev2.
+        out["zeta"][k] = rls.state["zeta"][0]
+        out["omega"][k] = [y, *v[1:], rls.state["uprev2"][0], *w[1:]]
+        # (phi_m, phi_b, phi_k): the regression is formed only when adapting, so form it from the chains here.
+        out["physical"][k] = (r_map @ phy.state["chain"][0])[1:4]
         x = Ad @ x + Bd * u[k]
     out["u"] = u
     return out
@@ -84,8 +84,7 @@ def gradient_time_constants(wp: Workpiece, reg: dict[str, np.ndarray]) -> np.nda
 
     e1 is (up to decaying terms) theta~' zeta, zeta = omega/(s + lambda1), so (20) averages to this linear
     system; its slowest mode is how long the paper's law needs."""
-    spec = Estimator.create("paper", sample_period_s=Ts).spec
-    gam = spec.params[K.P_GAMMA:K.P_GAMMA + 8]
+    gam = Estimator.create("paper", sample_period_s=Ts).built.params["gamma"][0]
     om, ze = reg["omega"][1000:], reg["zeta"][1000:]  # skip the first 0.1 s of filter start-up
     R = om.T @ ze / om.shape[0]
     ev = np.linalg.eigvals(gam[:, None] * R)
@@ -93,10 +92,15 @@ def gradient_time_constants(wp: Workpiece, reg: dict[str, np.ndarray]) -> np.nda
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "img" / "estimators.png"))
-    ap.add_argument("--seeds", type=int, default=8)
+    ap = parser(__doc__, "1 s runs, a 2 x 2 box grid, 2 seeds, noise 0 and 0.01 N only (a smoke test)")
     args = ap.parse_args()
+    check_args(ap, args)
+    t_start = time.perf_counter()
+    seeds_n = 2 if args.quick else args.seeds
+    dur = 1.0 if args.quick else 3.0
+    noises = (0.0, 0.01) if args.quick else NOISES
+    grid = [w for w in GRID if w.k_w in (KNOWN_BOX.k_w_min, KNOWN_BOX.k_w_max)
+            and w.b_w in (KNOWN_BOX.b_w_min, KNOWN_BOX.b_w_max)] if args.quick else GRID
     g = Gripper()
 
     # ---- single runs: convergence over time, noise-free and with 0.01 N -------------------------------
@@ -104,9 +108,10 @@ def main() -> None:
     for est in ESTIMATORS:
         for noise in (0.0, 0.01):
             for case, wp in CASES.items():
-                runs[est, noise, case] = identify(estimator=est, workpiece=wp, duration_s=3.0, noise_std_N=noise)
-    frozen = identify(estimator="paper", workpiece=SOFT, duration_s=3.0, estimator_config=PaperConfig(gamma=1e-12))
-    print("## Convergence (reference multisine, Ts = 1e-4 s, 3 s run)")
+                runs[est, noise, case] = identify(estimator=est, workpiece=wp, duration_s=dur, noise_std_N=noise,
+                                                  seed=0)
+    frozen = identify(estimator="paper", workpiece=SOFT, duration_s=dur, estimator_config=PaperConfig(gamma=1e-12))
+    print(f"## Convergence (reference multisine, Ts = 1e-4 s, one {dur:g} s run per line, seed 0)")
     print("| estimator | case | noise [N] | t(k_w, b_w < 1 %) [s] | t(theta < 1e-4) [s] | k_w err @1 s | b_w err @1 s |"
           " theta err @1 s | theta err @3 s | e1 RMS last 1 s [N] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -127,37 +132,40 @@ def main() -> None:
     print(f"\npaper, soft, not adapting (gamma = 1e-12): e1 RMS last 1 s = {np.sqrt(np.mean(e1f[-n1:] ** 2)):.3g} N")
 
     # ---- noise sensitivity: 1 s of excitation, whole 5x5 box grid, several seeds ----------------------
-    print(f"\n## Noise sensitivity (1 s excitation, 5x5 grid over the known box, seeds 0..{args.seeds - 1})")
+    print(f"\n## Noise sensitivity (1 s excitation, {len(grid)} workpieces of the box grid, seeds 0..{seeds_n - 1}; "
+          "noise-free: deterministic, one run; max = worst over workpieces x seeds)")
     print("| estimator | noise [N] | median k_w err | max k_w err | median b_w err | max b_w err | median theta err |"
           " diverged |")
     print("|---|---|---|---|---|---|---|---|")
     proto = Protocol(identification_s=1.0, force_phase_s=0.0)  # identification only
     sens: dict[str, list[float]] = {est: [] for est in ESTIMATORS}
     sens_max: dict[str, list[float]] = {est: [] for est in ESTIMATORS}
-    from gripforce.identify import workpieces_from_thetas
-
-    th_true = np.array([np.concatenate(canonical_from_workpiece(g, w)) for w in GRID])
-    kt = np.array([w.k_w for w in GRID])
-    bt = np.array([w.b_w for w in GRID])
-    for est in ESTIMATORS:
-        for noise in NOISES:
-            seeds = range(args.seeds) if noise > 0 else range(1)
-            ke, be, te, div = [], [], [], 0
-            for seed in seeds:
-                scs = [Scenario(controller="vss", estimator=est, workpiece=w, protocol=proto,
-                                sensor=Sensor(noise_std_N=noise, seed=seed)) for w in GRID]
-                b = simulate_batch(scs)
-                div += int(np.sum(b.termination != 0))
-                th = b.estimates[:, 3:]
-                wp = b.estimates[:, :3] if est == "physical" else workpieces_from_thetas(th, g, (5.0, 50.0, 500.0))
-                ke.append(np.abs(wp[:, 2] / kt - 1))
-                be.append(np.abs(wp[:, 1] / bt - 1))
-                te.append(np.max(np.abs(th - th_true) / np.abs(th_true), axis=1))
-            ke_a, be_a, te_a = np.concatenate(ke), np.concatenate(be), np.concatenate(te)
+    th_true = np.array([np.concatenate(canonical_from_workpiece(g, w)) for w in grid])
+    kt = np.array([w.k_w for w in grid])
+    bt = np.array([w.b_w for w in grid])
+    # The last line: the physical estimator with its former filter pole, for the docs' comparison.
+    lines = [(est, None, n) for est in ESTIMATORS for n in noises] + [("physical", 100.0, 0.01)]
+    for est, lam_f, noise in lines:
+        cfg = None if lam_f is None else PhysicalConfig(lambda_f=lam_f)
+        seeds = range(seeds_n) if noise > 0 else range(1)
+        ke, be, te, div = [], [], [], 0
+        for seed in seeds:
+            scs = [Scenario(controller="vss", estimator=est, estimator_config=cfg, workpiece=w, protocol=proto,
+                            sensor=Sensor(noise_std_N=noise, seed=seed)) for w in grid]
+            b = simulate_batch(scs)
+            div += int(np.sum(b.termination != 0))
+            th = b.estimates["theta"]
+            wp = b.estimates["workpiece"] if est == "physical" else workpieces_from_thetas(th, g, (5.0, 50.0, 500.0))
+            ke.append(np.abs(wp[:, 2] / kt - 1))
+            be.append(np.abs(wp[:, 1] / bt - 1))
+            te.append(np.max(np.abs(th - th_true) / np.abs(th_true), axis=1))
+        ke_a, be_a, te_a = np.concatenate(ke), np.concatenate(be), np.concatenate(te)
+        if lam_f is None:
             sens[est].append(float(np.nanmedian(ke_a)))
             sens_max[est].append(float(np.nanmax(ke_a)))
-            print(f"| {est} | {noise:g} | {np.nanmedian(ke_a):.2e} | {np.nanmax(ke_a):.2e} | {np.nanmedian(be_a):.2e} |"
-                  f" {np.nanmax(be_a):.2e} | {np.nanmedian(te_a):.2e} | {div} |")
+        label = est if lam_f is None else f"{est} (lambda_f = {lam_f:g}/s)"
+        print(f"| {label} | {noise:g} | {np.nanmedian(ke_a):.2e} | {np.nanmax(ke_a):.2e} | {np.nanmedian(be_a):.2e} |"
+              f" {np.nanmax(be_a):.2e} | {np.nanmedian(te_a):.2e} | {div} |")
 
     # ---- conditioning --------------------------------------------------------------------------------
     print("\n## Regressor conditioning (noise-free reference experiment, 1 s)")
@@ -188,7 +196,7 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
-    t = np.arange(int(round(3.0 / Ts))) * Ts
+    t = np.arange(int(round(dur / Ts))) * Ts
     tp = np.where(t > 0, t, np.nan)
     colors = {"physical": "C0", "rls": "C1", "paper": "C3"}
     ax = axes[0, 0]
@@ -199,15 +207,16 @@ def main() -> None:
             err = np.maximum(np.abs(tr[:, 2] / SOFT.k_w - 1), np.abs(tr[:, 1] / SOFT.b_w - 1))
             ax.plot(tp, err, ls, color=colors[est], lw=1.0, label=f"{est}, noise {noise:g} N")
     ax.axhline(0.01, color="k", ls=":", lw=0.8)
-    ax.set(xscale="log", yscale="log", xlabel="time [s]", ylim=(1e-9, 1e3),
-           title="soft: max(|k̂_w/k_w − 1|, |b̂_w/b_w − 1|)\n(rls, paper: recovered from θ̂)")
+    ax.set(xscale="log", yscale="log", xlabel="time [s]", ylabel="relative error [-]", ylim=(1e-9, 1e3),
+           title="soft, seed 0: max(|k̂_w/k_w − 1|, |b̂_w/b_w − 1|)\n(rls, paper: recovered from θ̂)")
     ax.legend(fontsize=7)
     ax = axes[0, 1]
     for est in ESTIMATORS:
         for case, ls in (("soft", "-"), ("hard", "--")):
             th_err = runs[est, 0.0, case].to_dataframe()["theta_rel_error"].to_numpy()
             ax.plot(tp, th_err, ls, color=colors[est], lw=1.0, label=f"{est}, {case}")
-    ax.set(xscale="log", yscale="log", xlabel="time [s]", title="noise-free: max_i |θ̂_i − θ_i| / |θ_i|")
+    ax.set(xscale="log", yscale="log", xlabel="time [s]", ylabel="relative error [-]",
+           title="noise-free: max_i |θ̂_i − θ_i| / |θ_i|")
     ax.legend(fontsize=7)
     ax = axes[1, 0]
     w = 200
@@ -222,21 +231,22 @@ def main() -> None:
     ax.plot(tp, mov_rms(runs["rls", 0.0, "soft"].signals["e1_N"]), color=colors["rls"], lw=1.0, label="rls")
     ax.plot(tp, mov_rms(runs["physical", 0.0, "soft"].signals["e1_N"]), color=colors["physical"], lw=1.0,
             label="physical")
-    ax.set(xscale="log", yscale="log", xlabel="time [s]", title="soft, noise-free: |e1| (20 ms moving RMS) [N]")
+    ax.set(xscale="log", yscale="log", xlabel="time [s]", ylabel="|e1| [N]",
+           title="soft, noise-free: |e1| (20 ms moving RMS)")
     ax.legend(fontsize=7)
     ax = axes[1, 1]
-    nz = np.array(NOISES[1:])
+    nz = np.array(noises[1:])
     for est in ESTIMATORS:
         ax.plot(nz, sens[est][1:], "o-", color=colors[est], label=f"{est}, median")
         ax.plot(nz, sens_max[est][1:], "s--", color=colors[est], ms=4, lw=0.8, label=f"{est}, max")
     ax.axhline(0.01, color="k", ls=":", lw=0.8)
-    ax.set(xscale="log", yscale="log", xlabel="noise std [N]",
-           title="after 1 s: |k̂_w/k_w − 1| over the 5×5 box grid × 8 seeds")
+    ax.set(xscale="log", yscale="log", xlabel="noise std [N]", ylabel="|k̂_w/k_w − 1| [-]",
+           title=f"after 1 s: |k̂_w/k_w − 1|, median and worst over\n{len(grid)} box workpieces × {seeds_n} seeds")
     ax.legend(fontsize=7)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    print(f"\nwrote {out}")
+    fig.suptitle(f"Open-loop identification, reference multisine, Ts = 0.1 ms, {dur:g} s runs", fontsize=11)
+    out = args.img_dir / "estimators.png"
+    fig.savefig(out, dpi=150)
+    print(f"\nwrote {out} ({time.perf_counter() - t_start:.0f} s)")
 
 
 if __name__ == "__main__":
