@@ -104,7 +104,7 @@ FIGURES = {  # file suffix: (column, first title line)
 }
 
 
-def figures(df: Any, name: str, what: str, img_dir: Path) -> list[Path]:
+def figures(df: Any, name: str, what: str, img_dir: Path, dpi: float) -> list[Path]:
     """The four heatmaps of a condition; a grid cell shows the worst of its cases over the seeds."""
     import matplotlib.pyplot as plt
 
@@ -114,7 +114,7 @@ def figures(df: Any, name: str, what: str, img_dir: Path) -> list[Path]:
     for suffix, (col, head) in FIGURES.items():
         path = img_dir / f"robustness_{name}_{suffix}.png"
         fig = plot_heatmap(df, col, path, threshold=THRESHOLDS.get(col), title=f"{head}, {TITLES[name]}",
-                           condition=what)
+                           condition=what, dpi=dpi)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -140,7 +140,8 @@ def main() -> None:
                 df = add_abs_overshoot(df, base)
             print(f"\n### {TITLES[name]} ({what}; {len(df)} cases, {time.perf_counter() - t0:.0f} s)\n")
             print("\n".join(table(df, with_abs)))
-            for path in figures(df, name, what, args.img_dir):
+            # The smoke test draws at low resolution: the figures' content is the same, rendering is most of its time.
+            for path in figures(df, name, what, args.img_dir, 60.0 if args.quick else 300.0):
                 print(f"wrote {path}")
 
 

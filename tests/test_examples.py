@@ -52,3 +52,27 @@ def test_seeds_below_one_is_a_usage_error(script: str, tmp_path: Path) -> None:
     assert res.returncode == 2
     assert "--seeds must be at least 1" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_derived_absolute_overshoot_matches_the_trace() -> None:
+    """The studies derive the absolute-level overshoot of a sweep row from step_info's increment overshoot and a
+    separate noise-free run's y0; the reference is SimulationResult.overshoot_abs_pct, computed from the trace's
+    maximum (another path), for vss (a visible overshoot) on the soft and hard workpieces."""
+    import pandas as pd
+
+    sys.path.insert(0, str(ROOT / "examples"))
+    try:
+        from _studies import add_abs_overshoot
+    finally:
+        sys.path.remove(str(ROOT / "examples"))
+    from gripforce import HARD, SOFT
+    from gripforce.simulate import Scenario, simulate
+
+    for wp in (SOFT, HARD):
+        res = simulate(controller="vss", workpiece=wp)
+        row = pd.DataFrame({"workpiece.k_w": [wp.k_w], "workpiece.b_w": [wp.b_w], "workpiece.m_w": [wp.m_w],
+                            "overshoot_pct": [res.metrics["overshoot_pct"]]})
+        derived = float(add_abs_overshoot(row, Scenario())["overshoot_abs_pct"].iloc[0])
+        assert res.overshoot_abs_pct > 0.3  # the spec's ≈ 0.4 %: a case where the two conventions differ
+        assert derived == pytest.approx(res.overshoot_abs_pct, rel=1e-9)
+        assert derived < 0.7 * res.metrics["overshoot_pct"]  # y0 ≈ 4 N: the absolute level is clearly smaller
