@@ -86,6 +86,8 @@ _EVERY_PLOT = """
     from gripforce.plotting import plot_paper_figure
     plot_paper_figure([res, res], "two runs", out + "/p.png")
     display.simulation_html(res); display.sweep_html(sw); display.identification_html(idr)
+    for r in (res, sw, idr):  # the notebook views, as Jupyter calls them
+        repr(r); r._repr_html_()
     assert "matplotlib.pyplot" not in sys.modules, "pyplot was imported"
     assert matplotlib.get_backend() == before, (before, matplotlib.get_backend())
 """

@@ -156,6 +156,16 @@ class CalibrationResult:
                                   "at_bound": bool(at_bound)},
                    gripper_given=prob.gripper_given, gripper=gripper, scaled_fields=scaled)
 
+    def __repr__(self) -> str:
+        from gripforce.display import calibration_repr
+
+        return calibration_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import calibration_html
+
+        return calibration_html(self)
+
     @property
     def white(self) -> bool:
         """Every log's residuals pass the Ljung-Box test at the 5 % level."""

@@ -140,6 +140,16 @@ class IdentificationResult:
     workpiece_hat: np.ndarray | None  # (m_w, b_w, k_w), physical only
     _tracked: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
+    def __repr__(self) -> str:
+        from gripforce.display import identification_repr
+
+        return identification_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import identification_html
+
+        return identification_html(self)
+
     @property
     def estimator(self) -> str:
         return str(self.scenario.estimator)

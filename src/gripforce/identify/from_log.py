@@ -99,6 +99,22 @@ class LogIdentification:
         lam = self.config.lambdas
         return workpieces_from_thetas(self.theta_trace, self.gripper, lam)
 
+    def tracked_workpiece(self) -> np.ndarray:
+        """``(m_w, b_w, k_w)`` per sample: the estimator's own estimates, or recovered from ``thetahat`` for the
+        canonical-only estimators (as :meth:`IdentificationResult.tracked_workpiece
+        <gripforce.identify.IdentificationResult.tracked_workpiece>`)."""
+        return self._tracked()
+
+    def __repr__(self) -> str:
+        from gripforce.display import log_identification_repr
+
+        return log_identification_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import log_identification_html
+
+        return log_identification_html(self)
+
     def summary(self) -> dict[str, Any]:
         """The ``gripforce identify --log ... --json`` object (non-finite numbers are for the printer to null)."""
         out: dict[str, Any] = {"estimator": self.estimator}

@@ -38,6 +38,16 @@ class SimulationResult:
     theta_hat: np.ndarray
     k_force: int
 
+    def __repr__(self) -> str:
+        from gripforce.display import simulation_repr
+
+        return simulation_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import simulation_html
+
+        return simulation_html(self)
+
     def to_dataframe(self) -> Any:
         """The trace as a ``pandas.DataFrame`` indexed by time [s] (requires pandas)."""
         import pandas as pd
@@ -128,6 +138,16 @@ class BatchResult:
     steps: np.ndarray
     estimates: np.ndarray  # (nc,) estimator output records at the end (gripforce.estimators.base.OUTPUT)
     traces: np.ndarray  # (n_trace, N, N_SIG)
+
+    def __repr__(self) -> str:
+        from gripforce.display import batch_repr
+
+        return batch_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import batch_html
+
+        return batch_html(self)
 
     def termination_names(self) -> list[str]:
         return [TERMINATIONS[int(t)] for t in self.termination]

@@ -26,6 +26,16 @@ class SweepResult:
         self.manifest = dict(manifest or {})
         self._df = frame
 
+    def __repr__(self) -> str:
+        from gripforce.display import sweep_repr
+
+        return sweep_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import sweep_html
+
+        return sweep_html(self)
+
     def to_dataframe(self) -> Any:
         """One row per case (pandas): inputs, seeds, metrics, identified parameters, termination."""
         if self._df is None:

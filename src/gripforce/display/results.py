@@ -1,11 +1,12 @@
-"""Short text and HTML views of results, for terminals and notebooks.
+"""Text and HTML views of simulations, batches, sweeps and identification experiments.
 
-Each function reads only the public attributes of its result (:class:`~gripforce.simulate.SimulationResult`,
-:class:`~gripforce.sweep.SweepResult`, :class:`~gripforce.identify.IdentificationResult`), so that the result
-classes can use them as ``__repr__`` and ``_repr_html_``. The ``*_repr`` texts are one or two lines: what ran,
-how it ended, the key metrics. The ``*_html`` views add a metrics table and a small inline figure (a PNG or SVG
-``data:`` URI), or a note instead of the figure when matplotlib is not installed. Importing this module does not
-import matplotlib, and nothing here changes matplotlib's backend.
+Each function reads only the public attributes of its result (:class:`~gripforce.sim.results.SimulationResult`,
+:class:`~gripforce.sim.results.BatchResult`, :class:`~gripforce.sweep.SweepResult`,
+:class:`~gripforce.identify.IdentificationResult`), so that the result classes can use them as ``__repr__`` and
+``_repr_html_``. The ``*_repr`` texts are one or two lines: what ran, how it ended, the key metrics. The ``*_html``
+views add a metrics table and a small inline figure (a PNG or SVG ``data:`` URI), or a note instead of the figure
+when matplotlib is not installed. Importing this module does not import matplotlib, and nothing here changes
+matplotlib's backend.
 """
 
 from __future__ import annotations
@@ -15,8 +16,12 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from gripforce.display.figures import batch_figure, ident_figure, run_figure, sweep_figure
+
 __all__ = [
     "METRIC_UNITS",
+    "batch_html",
+    "batch_repr",
     "identification_html",
     "identification_repr",
     "simulation_condition",
@@ -127,6 +132,44 @@ def simulation_repr(result: Any) -> str:
     return f"{first}\n{second}"
 
 
+def _batch_stats(result: Any) -> tuple[dict[str, int], list[tuple[str, float, float, int]]]:
+    """Termination counts, and per metric its median and maximum over the completed cases (with their count)."""
+    import numpy as np
+
+    from gripforce.metrics import METRIC_NAMES
+
+    names = result.termination_names()
+    counts = {n: names.count(n) for n in dict.fromkeys(names)}
+    done = np.array([n == "completed" for n in names], dtype=bool)
+    stats = []
+    for j, name in enumerate(METRIC_NAMES):
+        v = np.asarray(result.metrics[done, j], dtype=float)
+        v = v[np.isfinite(v)]
+        stats.append((name, float(np.median(v)) if v.size else math.nan, float(v.max()) if v.size else math.nan,
+                      int(v.size)))
+    return counts, stats
+
+
+def _traces(result: Any) -> str:
+    n = int(result.traces.shape[0])
+    return f"{n} trace" + ("" if n == 1 else "s")
+
+
+def batch_repr(result: Any) -> str:
+    """Two lines: cases, terminations and traces kept; then median and worst of the key metrics."""
+    counts, stats = _batch_stats(result)
+    st = {name: (p50, mx) for name, p50, mx, _ in stats}
+    ends = ", ".join(f"{k} {v}" for k, v in counts.items())
+    first = f"BatchResult: {len(result.termination_names())} cases ({ends}), {_traces(result)} kept"
+
+    def pair(name: str) -> str:
+        return f"{_num(st[name][0], 3)} / {_num(st[name][1], 3)}"
+
+    second = (f"  completed cases, median / max: overshoot {pair('overshoot_pct')} % (of the step increment), "
+              f"2 % settling {pair('settling_time_s')} s, ripple {pair('ripple_N')} N")
+    return f"{first}\n{second}"
+
+
 def _completed(df: Any) -> str:
     parts = []
     for c, d in df.groupby("controller", sort=False):
@@ -162,7 +205,11 @@ def sweep_repr(result: Any) -> str:
     cond = _short_condition(ident) if ident else ""
     where = f" in {result.out_dir}" if result.out_dir is not None else " (in memory)"
     first = f"SweepResult: {n} cases of {ctrls} ({cond}): {man.get('status', 'unknown')}{where}"
-    return f"{first}\n  {_completed(result.to_dataframe())}"
+    try:
+        done = _completed(result.to_dataframe())
+    except OSError as exc:  # a sweep directory without its table (still running, or moved): say so, never raise
+        done = f"results table not readable ({exc.strerror or exc})"
+    return f"{first}\n  {done}"
 
 
 def identification_repr(result: Any) -> str:
@@ -222,7 +269,19 @@ def simulation_html(result: Any, *, figure: str | None = "png") -> str:
     units = {"k_w": "N/m", "b_w": "N·s/m", "m_w": "kg"}
     rows += [(f"identified {k}", _num(v, 6), units[k]) for k, v in result.identified.items() if v is not None]
     table = _table(("metric (force phase; overshoot of the step increment)", "value", "unit"), rows)
-    return _box(title, table, _figure_html(lambda: _small_run_figure(result), figure, "force and input"))
+    return _box(title, table, _figure_html(lambda: run_figure(result), figure, "force and input"))
+
+
+def batch_html(result: Any, *, figure: str | None = "png") -> str:
+    """HTML view of a batch: terminations, the median and maximum of every metric over the completed cases, and
+    the distribution of the overshoot."""
+    counts, stats = _batch_stats(result)
+    ends = ", ".join(f"{html.escape(k)} {v}" for k, v in counts.items())
+    title = f"<b>BatchResult</b>: {len(result.termination_names())} cases ({ends}), {_traces(result)} kept"
+    rows = [(name, _num(p50, 4), _num(mx, 4), METRIC_UNITS.get(name, ""), str(n)) for name, p50, mx, n in stats]
+    table = _table(("metric (completed cases; overshoot of the step increment)", "median", "max", "unit", "cases"),
+                   rows)
+    return _box(title, table, _figure_html(lambda: batch_figure(result), figure, "overshoot per case"))
 
 
 def sweep_html(result: Any, *, figure: str | None = "png") -> str:
@@ -246,7 +305,7 @@ def sweep_html(result: Any, *, figure: str | None = "png") -> str:
         rows.append(row)
     header = ["controller", "completed", *(f"{n} p50 / max [{_SUMMARY_UNITS[n]}]" for n in _SUMMARY_METRICS)]
     return _box(title, _table(header, rows),
-                _figure_html(lambda: _small_sweep_figure(df), figure, "overshoot per case"))
+                _figure_html(lambda: sweep_figure(df), figure, "overshoot per case"))
 
 
 def identification_html(result: Any, *, figure: str | None = "png") -> str:
@@ -271,79 +330,4 @@ def identification_html(result: Any, *, figure: str | None = "png") -> str:
     rows.append(("e1 RMS, first / last 10 % [N]",
                  f"{_num(s['e1_rms_first_10pct_N'], 3)} / {_num(s['e1_rms_last_10pct_N'], 3)}", "", ""))
     table = _table(("quantity", how, "true", "relative error"), rows)
-    return _box(title, table, _figure_html(lambda: _small_ident_figure(result), figure, "identification errors"))
-
-
-# ------------------------------------------------------------------------------------------ figures
-def _small_run_figure(result: Any) -> Any:
-    from gripforce.plotting._common import draw_held, new_figure, style
-
-    t, s = result.time_s, result.signals
-    with style():
-        fig = new_figure((4.2, 2.8))
-        ax_f, ax_u = fig.subplots(2, 1, sharex=True)
-        ax_f.plot(t, s["y_true_N"], color="C0", lw=0.8, label="force")
-        ax_f.plot(t, s["y_ref_N"], color="k", ls="--", lw=0.7, label="reference")
-        ax_f.set_ylabel("F [N]")
-        ax_f.legend(loc="lower right")
-        draw_held(ax_u, t, s["u_V"], result.scenario.sample_period_s, max_bins=150)
-        ax_u.set_ylabel("u [V]")
-        ax_u.set_xlabel("time [s]")
-    return fig
-
-
-def _small_sweep_figure(df: Any) -> Any:
-    import numpy as np
-    from matplotlib.colors import LogNorm
-
-    from gripforce.plotting._common import new_figure, style
-    from gripforce.plotting.sweep import colour_norm
-
-    ctrls = list(dict.fromkeys(df["controller"]))
-    with style():
-        fig = new_figure((4.2, 0.8 + 0.28 * len(ctrls)))
-        ax = fig.add_subplot()
-        done = df["termination"] == "completed"
-        norm, _ = colour_norm(df.loc[done, "overshoot_pct"].to_numpy(float))  # the heatmaps' scale
-        log = isinstance(norm, LogNorm)
-        for i, c in enumerate(ctrls):
-            v = df.loc[done & (df["controller"] == c), "overshoot_pct"].to_numpy(float)
-            v = v[np.isfinite(v)]
-            if log:
-                v = np.maximum(v, norm.vmin)  # zeros at the floor, which the title names
-            ax.plot(v, np.full(v.size, i), "|", ms=6, mew=0.6, color="C0")
-            if v.size:
-                ax.plot([np.median(v)], [i], "v", ms=4, color="k")
-        ax.set_yticks(range(len(ctrls)), ctrls)
-        ax.invert_yaxis()
-        if log:
-            ax.set_xscale("log")
-            ax.set_title(f"values below {norm.vmin:.2g} % (incl. 0) drawn at {norm.vmin:.2g} %")
-        ax.set_xlabel("overshoot [%] of each completed case; ▼ median")
-        ax.grid(True, axis="x")
-    return fig
-
-
-def _small_ident_figure(result: Any) -> Any:
-    import numpy as np
-
-    from gripforce.plotting._common import new_figure, style
-
-    t = result.time_s
-    t_pos = np.where(t > 0, t, np.nan)
-    wp = result.scenario.workpiece
-    tr = result.tracked_workpiece()
-    with style():
-        fig = new_figure((4.2, 2.6))
-        ax = fig.add_subplot()
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ax.plot(t_pos, np.abs(tr[:, 2] - wp.k_w) / wp.k_w, lw=0.8, label="k_w")
-            ax.plot(t_pos, np.abs(tr[:, 1] - wp.b_w) / wp.b_w, lw=0.8, label="b_w")
-        ax.axhline(0.01, color="k", ls=":", lw=0.7, label="1 %")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("relative error [1]")
-        ax.legend()
-        ax.grid(True)
-    return fig
+    return _box(title, table, _figure_html(lambda: ident_figure(result), figure, "identification errors"))
