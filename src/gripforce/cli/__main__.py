@@ -4,4 +4,5 @@ import sys
 
 from gripforce.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # importing this module (autodoc, pkgutil walks) must not run the CLI
+    sys.exit(main())

@@ -9,7 +9,7 @@ the estimator sees only the sampled, optionally noisy force and the held input, 
 500.0000...
 
 Definitions used in the report (:meth:`IdentificationResult.summary`)
---------------------------------------------------------------------
+---------------------------------------------------------------------
 ``theta_rel_error``
     ``max_i |thetahat_i - theta_i| / |theta_i|`` over the 8 canonical parameters ``(a_1..4, b_1..4)`` at the
     end of the run; ``theta`` is the true canonical parameter vector of the plant for the estimator's

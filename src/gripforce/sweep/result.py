@@ -45,7 +45,7 @@ class SweepResult:
         return self._df
 
     def worst(self, metric: str, n: int = 1) -> Any:
-        """The ``n`` worst cases of each controller for ``metric`` (largest |value|; a case that did not
+        """The ``n`` worst cases of each controller for ``metric`` (largest ``|value|``; a case that did not
         complete, hence has no metric, is worse than any that did)."""
         return worst_cases(self.to_dataframe(), metric, n)
 

@@ -27,7 +27,7 @@ WP_FIELDS = tuple(f.name for f in dataclasses.fields(Workpiece))
 # ------------------------------------------------------------------------------------------------ spec
 @dataclass(frozen=True)
 class Chunk:
-    """One batch call: cases ``start .. stop-1`` of controller number ``block``."""
+    """One batch call: cases ``start`` to ``stop - 1`` of controller number ``block``."""
 
     id: int
     block: int

@@ -34,7 +34,7 @@ def metric_name(metric: str) -> str:
 
 
 def worst_cases(df: Any, metric: str, n: int = 1) -> Any:
-    """The ``n`` worst cases of each controller for ``metric`` (largest |value|; a case that did not complete,
+    """The ``n`` worst cases of each controller for ``metric`` (largest ``|value|``; a case that did not complete,
     hence has no metric, is worse than any that did)."""
     name = metric_name(metric)
     key = df[name].abs().fillna(math.inf).where(df["termination"] == "completed", math.inf)
