@@ -80,8 +80,8 @@ def configure() -> None:
     _state["dir"] = str(d)
     _prune(d.parent, d)
 
-    base = getattr(caching, "UserProvidedCacheLocator", None) or caching._UserProvidedCacheLocator
-    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+    base = caching.UserProvidedCacheLocator  # public since numba 0.60 (the pinned numba is 0.68)
+    impl = caching.CacheImpl
 
     class _SourceKeyedLocator(base):  # type: ignore[valid-type, misc]
         """numba's user-provided locator, rooted at the source-keyed directory, for gripforce's files only."""

@@ -116,7 +116,8 @@ _LOADED = False
 
 
 def _check_dispatcher(obj: Any, what: str) -> None:
-    if numba.config.DISABLE_JIT and callable(obj):  # plain Python: njit returned the function itself
+    # numba.config sets its options at import, out of the type checker's sight
+    if numba.config.DISABLE_JIT and callable(obj):  # type: ignore[attr-defined]  # plain Python: njit returned it
         return
     if not isinstance(obj, CPUDispatcher):
         raise TypeError(f"{what} must be a numba.njit function, got {type(obj).__name__}")

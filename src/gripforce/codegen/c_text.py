@@ -68,7 +68,7 @@ def _values(v: Any, precision: str) -> str:
 
 def initializer(rec: np.ndarray, precision: str, indent: str = "    ") -> str:
     """A C99 designated initializer of a one-element record array (fields by name)."""
-    items = [f"{indent}.{name} = {_values(rec[name][0], precision)}" for name in rec.dtype.names]
+    items = [f"{indent}.{name} = {_values(rec[name][0], precision)}" for name in rec.dtype.names or ()]
     return "{\n" + ",\n".join(items) + "\n" + indent[:-4] + "}"
 
 

@@ -96,7 +96,8 @@ def _translate_board(sc: Any, recs: dict[str, np.ndarray], prefix: str, precisio
              recs["ep"].dtype: f"{prefix}{est}_params", recs["es"].dtype: f"{prefix}{est}_state",
              recs["eo"].dtype: f"{prefix}estimate", recs["cp"].dtype: f"{prefix}{ctl}_params",
              recs["cs"].dtype: f"{prefix}{ctl}_state", recs["co"].dtype: f"{prefix}control_output"}
-    sigs = {board.observe: (*(T[k] for k in order), f8, f8), board.step: (*(T[k] for k in order), f8, f8, f8),
+    sigs: dict[Any, tuple[Any, ...]] = {board.observe: (*(T[k] for k in order), f8, f8),
+                                        board.step: (*(T[k] for k in order), f8, f8, f8),
             board.status: (T["bs"], T["eo"])}
     try:
         return translate(list(sigs), sigs, precision=precision, prefix=prefix, struct_names=names, export=False,
@@ -111,9 +112,10 @@ def _translate_example(prefix: str) -> Any:
 
     f8, i8 = numba.float64, numba.int64
     lin = numba.from_dtype(sampled.LINEAR)
-    sigs = {noise.case_seed: (i8, i8), noise.next_normal: (numba.types.Array(numba.uint64, 1, "C"),),
-            protocol.multisine_at: (f8, f8, f8), sampled.force: (lin, f8, f8, f8, f8),
-            sampled.zoh_step: (lin, f8, f8, f8, f8, f8)}
+    sigs: dict[Any, tuple[Any, ...]] = {
+        noise.case_seed: (i8, i8), noise.next_normal: (numba.types.Array(numba.uint64, 1, "C"),),
+        protocol.multisine_at: (f8, f8, f8), sampled.force: (lin, f8, f8, f8, f8),
+        sampled.zoh_step: (lin, f8, f8, f8, f8, f8)}
     return translate(list(sigs), sigs, precision="double", prefix=prefix + "ex_",
                      struct_names={sampled.LINEAR: prefix + "ex_plant"}, export=False, check_numba=False)
 

@@ -57,7 +57,8 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
             if n_threads is not None:
                 import numba
 
-                numba.set_num_threads(max(1, min(int(n_threads), numba.config.NUMBA_NUM_THREADS)))
+                top = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set at import by numba.config
+                numba.set_num_threads(max(1, min(int(n_threads), top)))
             res = simulate_batch(scs, case_index=samples, seed=int(spec.seed), n_traces=int(n_traces))
     n = len(scs)
     ename = scs[0].estimator

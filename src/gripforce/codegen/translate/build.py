@@ -81,7 +81,9 @@ class CLibrary:
         argtypes: list[Any] = []
         for i, t in enumerate(e.argtypes):
             if isinstance(t, nt.Record):
-                dt = self.translation.structs[e.structs[i]]
+                st = e.structs[i]
+                assert st is not None  # the translation names the struct of every record argument
+                dt = self.translation.structs[st]
                 conv.append(self._pointer(dt, f"argument {i} of {e.name}", record=True))
                 argtypes.append(ctypes.c_void_p)
             elif isinstance(t, nt.Array):

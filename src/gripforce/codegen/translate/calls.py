@@ -107,6 +107,7 @@ def call(ex: Any, node: ast.Call) -> CExpr:
         return CExpr(f"{ex.fn.program.helper('abs_i')}({a.text})", res, POSTFIX, **flags)
     if cast_to is not None:
         return _cast(ex, node, args[0], cast_to, res)
+    assert spec is not None  # abs, min, max and the casts returned above
     cname, kind = spec
     real_args = ", ".join(ex.cast(a, REAL).text for a in args)
     if kind == "test":
@@ -201,6 +202,7 @@ def power(ex: Any, left: CExpr, right: CExpr, sig: Any, node: ast.AST) -> CExpr:
             n >>= 1
             if n:
                 p = f"{_par(p)} * {_par(p)}"
+        assert prod is not None  # e != 0: the loop took at least one factor
         text, prec = prod, (ATOM if prod == base.text else MUL)
         if e < 0:
             text, prec = f"{ex.ct.real_lit(1.0)} / {_par(text) if prec < ATOM else text}", MUL
@@ -257,10 +259,10 @@ def _user(ex: Any, node: ast.Call, obj: Any) -> CExpr:
             args.append(ex.constant(src.defaults[p]))
         else:
             raise ex.err(node, f"argument {p!r} of {py.__name__} is missing (defaults must be numbers)")
-    for a in args:
-        if a.kind != "value" or not (unlit(a.ty) in SCALARS or is_array(a.ty) or isinstance(a.ty, nt.Record)):
-            raise ex.err(node, f"passes {a.ty or a.kind}; arguments are numbers, arrays, sub-arrays or records")
-        if isinstance(a.ty, nt.NestedArray) and a.ty.ndim != 1:
+    for arg in args:
+        if arg.kind != "value" or not (unlit(arg.ty) in SCALARS or is_array(arg.ty) or isinstance(arg.ty, nt.Record)):
+            raise ex.err(node, f"passes {arg.ty or arg.kind}; arguments are numbers, arrays, sub-arrays or records")
+        if isinstance(arg.ty, nt.NestedArray) and arg.ty.ndim != 1:
             raise ex.err(node, "passes a 2-D sub-array; pass the record instead")
     ex.pure(node, *args)
     argtypes = tuple(unlit(a.ty) if unlit(a.ty) in SCALARS else a.ty for a in args)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -161,7 +162,8 @@ class Program:
         key = (elem, values)
         if key not in self.consts:
             name = self.global_name(c_identifier(hint, ()) or "const")
-            lit = self.ct.real_lit if elem == REAL else self.ct.int_lit if elem == INT else self.ct.uint_lit
+            lit: Callable[[Any], str] = (self.ct.real_lit if elem == REAL else self.ct.int_lit if elem == INT else
+                                         self.ct.uint_lit)
             items = [lit(v) for v in values]
             rows = [", ".join(items[i:i + 6]) for i in range(0, len(items), 6)]
             ctype = self.ct.scalar(elem)

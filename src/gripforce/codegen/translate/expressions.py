@@ -10,6 +10,7 @@ from __future__ import annotations
 import ast
 import operator
 import types as pytypes
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -315,7 +316,8 @@ class Expressions:
         e = self.scalar(self.expr(node.operand, test=isinstance(node.op, ast.Not)), node.operand)
         if isinstance(node.op, ast.Not):  # one operand: a writing call may stand here
             return e.with_(text=f"!{paren(e, UNARY)}", ty=BOOL, prec=UNARY, const=MISSING, infix=None)
-        pyop = {ast.USub: operator.neg, ast.UAdd: operator.pos, ast.Invert: operator.invert}[type(node.op)]
+        pyop: Callable[[Any], Any] = {ast.USub: operator.neg, ast.UAdd: operator.pos,
+                                      ast.Invert: operator.invert}[type(node.op)]
         sig = resolve(pyop, (e.ty,))
         if sig is None or unlit(sig.return_type) not in SCALARS:
             raise self.err(node, f"numba has no such unary operator for {unlit(e.ty)}")

@@ -8,6 +8,7 @@ numba returns with ``error_model='numpy'``.
 from __future__ import annotations
 
 import string
+from typing import Any
 
 __all__ = ["DEPENDS", "HELPERS", "render"]
 
@@ -165,7 +166,7 @@ for _which, _op, _rel in (("max", ">", "greater"), ("min", "<", "smaller")):
 DEPENDS = {"floordiv_r": ("divmod_r",), "mod_r": ("divmod_r",)}
 
 
-def render(name: str, prefix: str, ct: object) -> str:
+def render(name: str, prefix: str, ct: Any) -> str:
     """The C text of helper ``name`` for the prefix and precision of ``ct`` (a :class:`CTypes`)."""
     return string.Template(HELPERS[name]).substitute(
         p=prefix, real=ct.real, fmod=ct.math("fmod"), floor=ct.math("floor"), pow=ct.math("pow"),

@@ -72,12 +72,13 @@ class StructRegistry:
         self._order.append(st)
         return st
 
-    def _member(self, f: Any, hint: str) -> tuple[Field, int, int, str]:
+    def _member(self, f: Any, hint: str) -> tuple[Field, int, int, np.dtype]:
         """A field's description, C size, C alignment and numpy format (for the single-precision dtype)."""
         py, t = f
         t = unlit(t)
         if isinstance(t, nt.Record):
             sub = self.struct(t, f"{hint}_{py}")
+            assert sub.dtype is not None  # struct() lays a struct out before it returns it
             return Field(py, "", t, sub.c_name, record=sub), sub.size, sub.align, sub.dtype
         dims: tuple[int, ...] = ()
         base = t
@@ -157,4 +158,4 @@ class StructRegistry:
 
     def dtypes(self) -> dict[str, np.dtype]:
         """The numpy dtype of each struct's C layout (the given dtype in double precision)."""
-        return {st.c_name: st.dtype for st in self._order}
+        return {st.c_name: st.dtype for st in self._order if st.dtype is not None}  # every one, once laid out

@@ -24,7 +24,7 @@ NEVER = {
 def first_never(body: list[ast.stmt]) -> ast.AST | None:
     """The first construct (in source order) of ``NEVER`` in ``body``, or None."""
     found = [n for s in body for n in ast.walk(s) if type(n).__name__ in NEVER and hasattr(n, "lineno")]
-    return min(found, key=lambda n: (n.lineno, n.col_offset)) if found else None
+    return min(found, key=lambda n: (getattr(n, "lineno", 0), getattr(n, "col_offset", 0))) if found else None
 
 
 @dataclass
@@ -86,9 +86,9 @@ def scan(body: list[ast.stmt]) -> Scope:
                 visit(s, inner)
             return
         if isinstance(node, (ast.Assign, ast.AugAssign, ast.AnnAssign)):
-            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-            for t in targets:
-                for n in _targets(t):
+            targets: list[ast.expr] = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for tgt in targets:
+                for n in _targets(tgt):
                     bind(n.id, False)
         if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Load) and node.id not in loops:
             sc.read_outside_loop.add(node.id)

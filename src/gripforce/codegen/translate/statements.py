@@ -188,7 +188,7 @@ class FunctionTranslator(StatementEmitter):
                 self._infer(s.body)
                 self._infer(s.orelse)
 
-    def tuple_types(self, tgt: ast.AST, value: ast.AST) -> list[Any]:
+    def tuple_types(self, tgt: ast.Tuple | ast.List, value: ast.AST) -> list[Any]:
         """Element types of the value of a tuple assignment (a tuple display or a tuple-returning call)."""
         if any(isinstance(t, (ast.Starred, ast.Tuple, ast.List)) for t in tgt.elts):
             raise self.err(tgt, "starred and nested tuple targets are not in the subset")
@@ -215,7 +215,7 @@ class FunctionTranslator(StatementEmitter):
     def _returns(self) -> None:
         """The return type: numba's unification over all ``return`` statements."""
         rets = [n for s in self.src.node.body for n in ast.walk(s) if isinstance(n, ast.Return)]
-        shapes = []
+        shapes: list[Any] = []  # per return: None, a scalar type, or a tuple of them
         for r in rets:
             if r.value is None or (isinstance(r.value, ast.Constant) and r.value.value is None):
                 shapes.append(None)

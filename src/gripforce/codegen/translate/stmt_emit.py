@@ -9,7 +9,8 @@ from __future__ import annotations
 import ast
 import builtins
 import inspect
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 from numba.core.dispatcher import Dispatcher
 
@@ -24,8 +25,24 @@ _COMPOUND = {"+", "-", "*", "/", "%", "<<", ">>", "&", "|", "^"}
 class StatementEmitter:
     """Statement translation (see the module docstring)."""
 
+    # What FunctionTranslator, into which this class is mixed, provides (declared here for the type checker).
     ex: Any
     ct: Any
+    src: Any
+    scope: Any
+    params: dict[str, Any]
+    types: dict[str, Any]
+    cnames: dict[str, str]
+    reads: set[str]
+    ret: Any
+    outs: list[str]
+
+    if TYPE_CHECKING:
+        def err(self, node: ast.AST | None, reason: str, construct: str | None = None) -> Exception: ...
+        def var(self, name: str, node: ast.AST) -> CExpr | None: ...
+        def temp(self, ctype: str, base: str) -> str: ...
+        def tuple_types(self, tgt: ast.Tuple | ast.List, value: ast.AST) -> list[Any]: ...
+        def single_value(self, value: ast.AST) -> CExpr: ...
 
     def block(self, stmts: list[ast.stmt], ind: int) -> list[str]:
         out: list[str] = []
@@ -91,21 +108,22 @@ class StatementEmitter:
             vals = [self.ex.scalar(self.ex.expr(e), e) for e in value.elts]
             # Python evaluates every value before it assigns any target; in order is the same unless a later
             # value reads an earlier target (a, b = b, a) or a target is an element.
-            direct = all(isinstance(t, ast.Name) for t in elts) and not any(
-                elts[i].id in vals[j].names for i in range(len(elts)) for j in range(i + 1, len(vals)))
+            names = [t.id for t in elts if isinstance(t, ast.Name)]
+            direct = len(names) == len(elts) and not any(
+                names[i] in vals[j].names for i in range(len(names)) for j in range(i + 1, len(vals)))
             if direct:
                 return [line for t, v in zip(elts, vals, strict=True) for line in self._store(t, v, node, pad)]
             lines, temps = [], []
             for v in vals:
-                t = self.temp(self.ct.scalar(v.ty), "tmp")
-                lines.append(f"{pad}{t} = {v.text};")
-                temps.append(CExpr(t, unlit(v.ty)))
+                tmp = self.temp(self.ct.scalar(v.ty), "tmp")
+                lines.append(f"{pad}{tmp} = {v.text};")
+                temps.append(CExpr(tmp, unlit(v.ty)))
             for t, tv in zip(elts, temps, strict=True):
                 lines += self._store(t, tv, node, pad)
             return lines
         return self._call_tuple(self.ex.expr(value), elts, node, pad)[0]
 
-    def _call_tuple(self, v: CExpr, elts: list[ast.AST] | None, node: ast.AST, pad: str
+    def _call_tuple(self, v: CExpr, elts: Sequence[ast.AST] | None, node: ast.AST, pad: str
                     ) -> tuple[list[str], list[str]]:
         """``a, b = f(...)``: the results come back through pointers to the targets (or to temporaries).
 
@@ -121,6 +139,7 @@ class StatementEmitter:
                 outs.append("&" + tn)
                 if t is not None:
                     after += self._store(t, CExpr(tn, ty), node, pad)
+        assert v.call is not None  # a tuple-valued expression is a call, which records its C name and arguments
         name, args = v.call
         return [f"{pad}{name}({', '.join([*args, *outs])});", *after], [o[1:] for o in outs]
 
@@ -128,6 +147,7 @@ class StatementEmitter:
         tgt = s.target
         if isinstance(tgt, ast.Name):
             cur = self.var(tgt.id, tgt)
+            assert cur is not None  # an augmented target is assigned in the function, hence local
             ty = self.params.get(tgt.id, self.types.get(tgt.id))
         elif isinstance(tgt, (ast.Subscript, ast.Attribute)):
             cur, _ = self.lvalue(tgt)
@@ -169,7 +189,8 @@ class StatementEmitter:
         it = s.iter
         is_range = (isinstance(it, ast.Call) and self.ex.expr(it.func).kind == "callable"
                     and self.ex.expr(it.func).const is builtins.range)
-        if not is_range or it.keywords or not 1 <= len(it.args) <= 3 or not isinstance(s.target, ast.Name):
+        if (not isinstance(it, ast.Call) or not is_range or it.keywords or not 1 <= len(it.args) <= 3
+                or not isinstance(s.target, ast.Name)):
             raise self.err(s, "only `for name in range(start, stop[, step])` loops are in the subset",
                            f"for {self.src.excerpt(s.target)} in {self.src.excerpt(it)}")
         args = [self.ex.scalar(self.ex.expr(a), a) for a in it.args]
@@ -217,6 +238,8 @@ class StatementEmitter:
                 return [f"{pad}return;"]
             e = self.ex.expr(v)  # return f(...) of a function returning None
             return [f"{pad}{e.text};", f"{pad}return;"]
+        if v is None:  # numba would type the function Optional, which C cannot return
+            raise self.err(s, "a bare return in a function that returns a value elsewhere", "return")
         if isinstance(self.ret, tuple):
             if isinstance(v, (ast.Tuple, ast.List)):
                 # The out pointers point to the caller's locals, which no expression here can read.
@@ -225,6 +248,7 @@ class StatementEmitter:
                 return [*lines, f"{pad}return;"]
             e = self.ex.expr(v)
             if tuple(e.elems) == tuple(self.ret):
+                assert e.call is not None  # as in _call_tuple
                 name, args = e.call
                 return [f"{pad}{name}({', '.join([*args, *self.outs])});", f"{pad}return;"]
             lines, temps = self._call_tuple(e, None, s, pad)

@@ -11,7 +11,7 @@ __all__ = ["fast_generic"]
 
 
 @numba.njit(cache=True, inline="always")
-def fast_generic(p: np.void, s: np.void, m: int, x0: float, x1: float, x2: float, x3: float, x4: float,
+def fast_generic(p, s, m: int, x0: float, x1: float, x2: float, x3: float, x4: float,
                  x5: float, u: float) -> tuple[bool, float, float, float, float, float, float]:
     """``(proved, x')``: the state after one period in mode ``m``, and whether the bound proves no event.
 

@@ -30,13 +30,13 @@ _DEPTH = 40  # halvings of the finest interval in the polynomial search (1e-6 s 
 
 
 @numba.njit(cache=True)
-def force_of(p: np.void, x: np.ndarray) -> float:
+def force_of(p, x: np.ndarray) -> float:
     """Contact force ``C x`` in today's operation order (``y = c0*x0 + c1*x1 + c2*x2 + c3*x3``)."""
     return p.C[0] * x[0] + p.C[1] * x[1] + p.C[2] * x[2] + p.C[3] * x[3]
 
 
 @numba.njit(cache=True)
-def guards_into(p: np.void, m: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
+def guards_into(p, m: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
     """Values of the guards of mode ``m`` at state ``x`` under input ``u`` (unused slots: the constant 1)."""
     for j in range(N_G):
         if j == 0 and (m & 1) == 1:
@@ -49,7 +49,7 @@ def guards_into(p: np.void, m: int, x: np.ndarray, u: float, out: np.ndarray) ->
 
 
 @numba.njit(cache=True)
-def propagate(p: np.void, m: int, lev: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
+def propagate(p, m: int, lev: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
     """``out = Ad x + Bd u`` over ``h[lev]`` in mode ``m`` (``out`` must not be ``x``)."""
     for i in range(N_X):
         acc = p.Bd[m, lev, i] * u
@@ -59,7 +59,7 @@ def propagate(p: np.void, m: int, lev: int, x: np.ndarray, u: float, out: np.nda
 
 
 @numba.njit(cache=True)
-def modal_into(p: np.void, m: int, x: np.ndarray, u: float, xi: np.ndarray) -> None:
+def modal_into(p, m: int, x: np.ndarray, u: float, xi: np.ndarray) -> None:
     """Modal coordinates of the deviation from the mode's equilibrium, ``xi = Mx x - mu u``."""
     for c in range(N_X):
         acc = -p.mu[m, c] * u
@@ -69,7 +69,7 @@ def modal_into(p: np.void, m: int, x: np.ndarray, u: float, xi: np.ndarray) -> N
 
 
 @numba.njit(cache=True)
-def dip_bound(p: np.void, m: int, lev: int, j: int, xi: np.ndarray) -> float:
+def dip_bound(p, m: int, lev: int, j: int, xi: np.ndarray) -> float:
     """Bound on how far guard ``j`` can leave its chord over an interval of level ``lev``."""
     acc = 0.0
     for c in range(N_X):
@@ -78,7 +78,7 @@ def dip_bound(p: np.void, m: int, lev: int, j: int, xi: np.ndarray) -> float:
 
 
 @numba.njit(cache=True)
-def record_event(s: np.void, kind: int, t: float) -> None:
+def record_event(s, kind: int, t: float) -> None:
     n = s.n_ev
     if n < N_EV_REC:
         s.ev_t[n] = t
@@ -90,7 +90,7 @@ def record_event(s: np.void, kind: int, t: float) -> None:
 
 
 @numba.njit(cache=True)
-def apply_event(p: np.void, s: np.void, kind: int, t: float) -> None:
+def apply_event(p, s, kind: int, t: float) -> None:
     """The mode change and the reset of a transition (see docs/contact.md)."""
     m = s.mode
     c = m & 1
@@ -111,7 +111,7 @@ def apply_event(p: np.void, s: np.void, kind: int, t: float) -> None:
 
 
 @numba.njit(cache=True)
-def settle(p: np.void, s: np.void, u: float, t: float) -> None:
+def settle(p, s, u: float, t: float) -> None:
     """Take every transition whose guard is already below ``-tol`` at the current state (at time ``t``)."""
     while s.status == 0:
         m = s.mode
@@ -186,7 +186,7 @@ def first_crossing(c: np.ndarray, j: int, tol: float, rem: float) -> float:
 
 
 @numba.njit(cache=True)
-def _taylor(p: np.void, m: int, s: np.void, u: float) -> None:
+def _taylor(p, m: int, s, u: float) -> None:
     """Taylor coefficients of ``x`` (into ``s.tay``) and of the active guards (into ``s.gc``)."""
     tay = s.tay
     for i in range(N_X):
@@ -215,7 +215,7 @@ def _taylor(p: np.void, m: int, s: np.void, u: float) -> None:
 
 
 @numba.njit(cache=True)
-def _taylor_state(s: np.void, d: float) -> None:
+def _taylor_state(s, d: float) -> None:
     for i in range(N_X):
         acc = s.tay[TAYLOR_ORDER, i]
         for k in range(TAYLOR_ORDER - 1, -1, -1):
@@ -224,7 +224,7 @@ def _taylor_state(s: np.void, d: float) -> None:
 
 
 @numba.njit(cache=True)
-def fine_interval(p: np.void, s: np.void, u: float, dt: float, t0: float) -> None:
+def fine_interval(p, s, u: float, dt: float, t0: float) -> None:
     """Advance ``s.x`` by ``dt`` (at most the finest level), taking every event on the way.
 
     ``t0`` is the time of the interval's start from the start of the period (for the event record).

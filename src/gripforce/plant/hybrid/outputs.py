@@ -11,7 +11,7 @@ __all__ = ["compression", "current", "encoder_count", "encoder_position", "finge
 
 
 @numba.njit(cache=True, inline="always")
-def force(p: np.void, s: np.void) -> float:
+def force(p, s) -> float:
     """Sensor force F [N], never negative: ``C x`` in contact (today's output), 0 in free mode.
 
     In contact ``C x`` can sit in ``[-TOL_FORCE_N, 0)`` just before a release; the output reads 0 there.
@@ -20,7 +20,7 @@ def force(p: np.void, s: np.void) -> float:
 
 
 @numba.njit(cache=True)
-def current(p: np.void, s: np.void) -> float:
+def current(p, s) -> float:
     """Armature current i [A] at the end of the period.
 
     A state when ``L_a > 0`` (and ``+-i_max`` at a limit); with ``L_a = 0`` it is algebraic,
@@ -38,13 +38,13 @@ def current(p: np.void, s: np.void) -> float:
 
 
 @numba.njit(cache=True)
-def finger_position(p: np.void, s: np.void) -> float:
+def finger_position(p, s) -> float:
     """True rack (finger) position x_r [m], 0 at the start, positive towards the workpiece."""
     return s.x[0] + p.gap
 
 
 @numba.njit(cache=True)
-def encoder_count(p: np.void, s: np.void) -> int:
+def encoder_count(p, s) -> int:
     """Encoder count at the motor shaft: ``round(counts_per_rev * theta_m / 2 pi)``, ``theta_m = (n/r) x_r``.
 
     Rounded to the nearest count (half up), so the start position lies in the middle of count 0 and rest
@@ -54,7 +54,7 @@ def encoder_count(p: np.void, s: np.void) -> int:
 
 
 @numba.njit(cache=True)
-def encoder_position(p: np.void, s: np.void) -> float:
+def encoder_position(p, s) -> float:
     """Finger position measured by the encoder [m]: the count times ``2 pi r / (n counts_per_rev)``.
 
     NaN when there is no encoder (``counts_per_rev = 0``).
@@ -65,7 +65,7 @@ def encoder_position(p: np.void, s: np.void) -> float:
 
 
 @numba.njit(cache=True)
-def compression(p: np.void, s: np.void) -> float:
+def compression(p, s) -> float:
     """Sensor compression q [m]: ``X_r - x_w`` in contact, the relaxing state in free mode."""
     if (s.mode & 1) == 1:
         return s.x[0] - s.x[1]

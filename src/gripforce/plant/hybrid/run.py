@@ -17,7 +17,7 @@ __all__ = ["simulate"]
 
 
 @numba.njit(cache=True)
-def _run(p: np.void, s: np.void, u: np.ndarray, f_out: np.ndarray, i_out: np.ndarray, c_out: np.ndarray,
+def _run(p, s, u: np.ndarray, f_out: np.ndarray, i_out: np.ndarray, c_out: np.ndarray,
          x_out: np.ndarray, m_out: np.ndarray, ev_t: np.ndarray, ev_kind: np.ndarray) -> tuple[int, int]:
     n = u.shape[0]
     f_out[0] = force(p, s)

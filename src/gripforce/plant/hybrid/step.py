@@ -32,7 +32,7 @@ __all__ = ["step", "step_cached"]
 
 
 @numba.njit(cache=True)
-def _refresh(p: np.void, s: np.void, u: float) -> None:
+def _refresh(p, s, u: float) -> None:
     """The no-event bound for the next ``BLOCK`` periods from the current state, with ``u`` as reference.
 
     ``s.quiet`` becomes ``BLOCK`` (today's plant, force above the worst-case bound: one comparison per
@@ -68,7 +68,7 @@ def _refresh(p: np.void, s: np.void, u: float) -> None:
 
 
 @numba.njit(cache=True)
-def _zoh4(p: np.void, x: np.ndarray, u: float, out: np.ndarray) -> None:
+def _zoh4(p, x: np.ndarray, u: float, out: np.ndarray) -> None:
     """Today's 4-state ZOH product, operation for operation (``out`` must not be ``x``)."""
     out[0] = (p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x[0] + p.Ad[1, 0, 0, 1] * x[1] + p.Ad[1, 0, 0, 2] * x[2]
               + p.Ad[1, 0, 0, 3] * x[3])
@@ -83,7 +83,7 @@ def _zoh4(p: np.void, x: np.ndarray, u: float, out: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
-def _one_period(p: np.void, m: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
+def _one_period(p, m: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
     if p.simple != 0 and m == CONTACT:
         _zoh4(p, x, u, out)
     else:
@@ -102,7 +102,7 @@ def _aligned_level(pos: int, n_lev: int) -> int:
 
 
 @numba.njit(cache=True)
-def _slow(p: np.void, s: np.void, u: float) -> None:
+def _slow(p, s, u: float) -> None:
     x = s.x
     for i in range(N_X):
         s.x0[i] = x[i]
@@ -150,7 +150,7 @@ def _slow(p: np.void, s: np.void, u: float) -> None:
 
 
 @numba.njit(cache=True)
-def _finish_slow(p: np.void, s: np.void, u: float) -> None:
+def _finish_slow(p, s, u: float) -> None:
     """The slow path and its bookkeeping (out of line: callers inline only the fast path)."""
     _slow(p, s, u)
     s.F = s.gv[0] if (s.mode & 1) == 1 and s.gv[0] > 0.0 else 0.0
@@ -159,7 +159,7 @@ def _finish_slow(p: np.void, s: np.void, u: float) -> None:
 
 
 @numba.njit(cache=True, inline="always")
-def _zoh4_regs(p: np.void, x0: float, x1: float, x2: float, x3: float, u: float
+def _zoh4_regs(p, x0: float, x1: float, x2: float, x3: float, u: float
                ) -> tuple[float, float, float, float, float]:
     """Today's plant (engine.run_case) operation for operation: the ZOH product and the force ``C x'``."""
     n0 = p.Bd[1, 0, 0] * u + p.Ad[1, 0, 0, 0] * x0 + p.Ad[1, 0, 0, 1] * x1 + p.Ad[1, 0, 0, 2] * x2 + \
@@ -174,7 +174,7 @@ def _zoh4_regs(p: np.void, x0: float, x1: float, x2: float, x3: float, u: float
 
 
 @numba.njit(cache=True)
-def _tracked_simple(p: np.void, s: np.void, u: float) -> bool:
+def _tracked_simple(p, s, u: float) -> bool:
     """Today's plant under the tracked bound (out of line: it serves the rare periods near the bound)."""
     x = s.x
     n0, n1, n2, n3, f1 = _zoh4_regs(p, x[0], x[1], x[2], x[3], u)
@@ -196,7 +196,7 @@ def _tracked_simple(p: np.void, s: np.void, u: float) -> bool:
 
 
 @numba.njit(cache=True, inline="always")
-def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
+def step_cached(p, s, x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
                 u: float) -> tuple[float, float, float, float, float, float]:
     """:func:`step` for loops that keep the state ``s.x`` in scalar locals; returns the new ``s.x``.
 
@@ -254,7 +254,7 @@ def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: flo
 
 
 @numba.njit(cache=True, inline="always")
-def step(p: np.void, s: np.void, u: float) -> None:
+def step(p, s, u: float) -> None:
     """Advance the hybrid plant ``s`` over one sample period with the command ``u`` [V] held.
 
     Parameters
