@@ -386,25 +386,27 @@ def write_log(log: Log, path: str | Path) -> list[Path]:
     suffix = p.suffix.lower()
     cols = log.columns()
     meta = json.dumps(log.metadata(), indent=2, allow_nan=False)
-    try:
-        if suffix == ".csv":
-            with p.open("w", newline="", encoding="utf-8") as fh:
-                w = csv.writer(fh, lineterminator="\n")
-                w.writerow(list(cols))
-                for row in zip(*cols.values(), strict=True):
-                    w.writerow([_cell(v) for v in row])
-            side = sidecar_path(p)
-            side.write_text(meta + "\n", encoding="utf-8")
-            return [p, side]
-        if suffix in (".parquet", ".pq"):
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+    from gripforce.safeio import atomic_path
 
-            arrays = {k: pa.array(v.tolist() if k == "phase" else v) for k, v in cols.items()}
-            table = pa.table(arrays).replace_schema_metadata({_PARQUET_KEY: meta.encode("utf-8")})
-            pq.write_table(table, p)
-            return [p]
-    except OSError as exc:
-        raise ConfigError(f"cannot write log {str(p)!r}: {exc.strerror or exc}") from None
+    # Each file is written to a temporary name and renamed: a full disk leaves no truncated log.
+    if suffix == ".csv":
+        with atomic_path(p, "log") as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh, lineterminator="\n")
+            w.writerow(list(cols))
+            for row in zip(*cols.values(), strict=True):
+                w.writerow([_cell(v) for v in row])
+        side = sidecar_path(p)
+        with atomic_path(side, "log sidecar") as tmp:
+            tmp.write_text(meta + "\n", encoding="utf-8")
+        return [p, side]
+    if suffix in (".parquet", ".pq"):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        arrays = {k: pa.array(v.tolist() if k == "phase" else v) for k, v in cols.items()}
+        table = pa.table(arrays).replace_schema_metadata({_PARQUET_KEY: meta.encode("utf-8")})
+        with atomic_path(p, "log") as tmp:
+            pq.write_table(table, tmp)
+        return [p]
     raise ConfigError(f"{p}: unknown log type {p.suffix!r}; use .csv or .parquet")
 

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from gripforce.errors import ConfigError
+from gripforce.safeio import oserror_text
 
 __all__ = ["LOCK_FILE", "DirectoryLocked", "OutputLock"]
 
@@ -74,7 +75,7 @@ class OutputLock:
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
             except OSError as exc:
-                raise ConfigError(f"cannot create the lock file {str(self.path)!r}: {exc.strerror or exc}") from None
+                raise ConfigError(f"cannot create the lock file {str(self.path)!r}: {oserror_text(exc)}") from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -84,12 +85,12 @@ class OutputLock:
                                       f"--out") from None
             except OSError as exc:
                 os.close(fd)
-                raise ConfigError(f"cannot lock {str(self.path)!r}: {exc.strerror or exc}") from None
+                raise ConfigError(f"cannot lock {str(self.path)!r}: {oserror_text(exc)}") from None
             try:
                 self._write_holder(fd)
             except OSError as exc:
                 os.close(fd)  # closing releases the lock
-                raise ConfigError(f"cannot write the lock file {str(self.path)!r}: {exc.strerror or exc}") from None
+                raise ConfigError(f"cannot write the lock file {str(self.path)!r}: {oserror_text(exc)}") from None
             self._fd = fd
             self._key = key
             _held[key] = (me, 1)
