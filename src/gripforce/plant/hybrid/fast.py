@@ -5,7 +5,6 @@ values at the end, written out so that it inlines into the caller's loop without
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 __all__ = ["fast_generic"]
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 __all__ = ["compression", "current", "encoder_count", "encoder_position", "finger_position", "force"]
 
