@@ -21,6 +21,9 @@ from gripforce.errors import ParameterError
 from gripforce.params import MAX_MAGNITUDE, MIN_MAGNITUDE, Gripper, Workpiece
 from gripforce.plant import impedance_tf
 
+# Coefficients and parameters: a sequence of floats or a 1-D array (both are what np.asarray takes here).
+_Coeffs = Sequence[float] | np.ndarray
+
 __all__ = [
     "DEFAULT_LAMBDAS",
     "canonical_from_tf",
@@ -41,7 +44,7 @@ _LAMBDA_DOMAIN = (f"three distinct numbers in [{MIN_MAGNITUDE:g}, {MAX_MAGNITUDE
                   f"{_LAMBDA_SEPARATION:g} of the largest")
 
 
-def check_lambdas(lambdas: Sequence[float]) -> np.ndarray:
+def check_lambdas(lambdas: _Coeffs) -> np.ndarray:
     """Validate ``(lambda_2, lambda_3, lambda_4)``: three distinct values in the parameter magnitude band [1/s].
 
     The closed form of spec §4.1 divides by products of the pairwise differences, so the values must also be
@@ -104,7 +107,7 @@ def _basis(lam: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     return pi, pis
 
 
-def _normalise_tf(num: Sequence[float], den: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def _normalise_tf(num: _Coeffs, den: _Coeffs) -> tuple[np.ndarray, np.ndarray]:
     num_a = np.atleast_1d(np.asarray(num, dtype=float))
     den_a = np.atleast_1d(np.asarray(den, dtype=float))
     if den_a.shape != (5,) or num_a.size > 4 or not (np.all(np.isfinite(num_a)) and np.all(np.isfinite(den_a))):
@@ -116,7 +119,7 @@ def _normalise_tf(num: Sequence[float], den: Sequence[float]) -> tuple[np.ndarra
 
 
 def canonical_from_tf(
-    num: Sequence[float], den: Sequence[float], lambdas: Sequence[float] = DEFAULT_LAMBDAS
+    num: _Coeffs, den: _Coeffs, lambdas: _Coeffs = DEFAULT_LAMBDAS
 ) -> tuple[np.ndarray, np.ndarray]:
     """Canonical ``(a, b)`` of ``G = num/den`` by the closed form of spec §4.1."""
     n, d = _normalise_tf(num, den)
@@ -129,7 +132,7 @@ def canonical_from_tf(
 
 
 def canonical_from_tf_solve(
-    num: Sequence[float], den: Sequence[float], lambdas: Sequence[float] = DEFAULT_LAMBDAS
+    num: _Coeffs, den: _Coeffs, lambdas: _Coeffs = DEFAULT_LAMBDAS
 ) -> tuple[np.ndarray, np.ndarray]:
     """Canonical ``(a, b)`` by a 4x4 linear solve on polynomial coefficients (independent of the closed form).
 
@@ -149,7 +152,7 @@ def canonical_from_tf_solve(
 
 
 def tf_from_canonical(
-    a: Sequence[float], b: Sequence[float], lambdas: Sequence[float] = DEFAULT_LAMBDAS
+    a: _Coeffs, b: _Coeffs, lambdas: _Coeffs = DEFAULT_LAMBDAS
 ) -> tuple[np.ndarray, np.ndarray]:
     """Inverse map ``theta -> (num, den)``: num has 4 coefficients, den 5 and is monic."""
     a_ = np.asarray(a, dtype=float)
@@ -165,7 +168,7 @@ def tf_from_canonical(
 
 
 def canonical_matrices(
-    a: Sequence[float], b: Sequence[float], lambdas: Sequence[float] = DEFAULT_LAMBDAS
+    a: _Coeffs, b: _Coeffs, lambdas: _Coeffs = DEFAULT_LAMBDAS
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State-space ``(A_c, B_c, C_c)`` of the canonical form (C_c selects x1)."""
     lam = check_lambdas(lambdas)
@@ -178,13 +181,13 @@ def canonical_matrices(
 
 
 def canonical_from_workpiece(
-    gripper: Gripper, workpiece: Workpiece, lambdas: Sequence[float] = DEFAULT_LAMBDAS
+    gripper: Gripper, workpiece: Workpiece, lambdas: _Coeffs = DEFAULT_LAMBDAS
 ) -> tuple[np.ndarray, np.ndarray]:
     """True canonical ``(a, b)`` for a gripper and a workpiece."""
     return canonical_from_tf(*impedance_tf(gripper, workpiece), lambdas)
 
 
-def workpiece_from_tf(num: Sequence[float], den: Sequence[float], gripper: Gripper) -> Workpiece:
+def workpiece_from_tf(num: _Coeffs, den: _Coeffs, gripper: Gripper) -> Workpiece:
     """Recover ``(m_w, b_w, k_w)`` from a transfer function by linear least squares, the gripper known.
 
     The unnormalised numerator and denominator are affine in the workpiece, ``P = P0 + m_w Pm + b_w Pb +

@@ -122,7 +122,7 @@ def _scenarios(controller: str, estimator: str | None) -> list[Any]:
     from gripforce.simulate import Protocol, Scenario, Sensor
 
     noise = Sensor(noise_std_N=0.01, seed=5)
-    short = {"identification_s": 0.3, "force_phase_s": 0.7, "ramp_s": 0.1, "hold_s": 0.2}
+    short: dict[str, Any] = {"identification_s": 0.3, "force_phase_s": 0.7, "ramp_s": 0.1, "hold_s": 0.2}
     return [Scenario(controller=controller, estimator=estimator, sensor=noise,
                      protocol=Protocol(reference="ramp", adapt_during_force=True, **short)),
             Scenario(controller=controller, estimator=estimator, sensor=noise, workpiece=HARD,

@@ -103,7 +103,7 @@ def new_record(dtype: np.dtype, values: Mapping[str, Any] | None = None, *, fill
         for name in field_names(dtype):
             rec[name] = fill
     for name, value in (values or {}).items():
-        if name not in dtype.names:
+        if name not in (dtype.names or ()):
             raise KeyError(f"layout has no field {name!r}; fields: {', '.join(field_names(dtype))}")
         rec[name][0] = value
     return rec.view(np.recarray)  # fields set on the plain array: a recarray's field access makes a view each time

@@ -79,7 +79,8 @@ class AlgorithmSpec:
     params, state : numpy.dtype
         Its parameter and state layouts.
     pack : callable
-        ``pack(config, ctx) -> (params, state)``: one-element record arrays for a :class:`PackContext`.
+        ``pack(config, ctx) -> (params, state, output)``: one-element record arrays (its parameter and state
+        layouts and its family's output layout) for a :class:`PackContext`.
     step : numba dispatcher
         Controller: ``step(p, s, out, est, y, y_ref, y_ref_dot) -> u`` [V], with ``out`` the controller output
         record and ``est`` the estimator's. Estimator: ``step(p, s, out, y, adapt)``, taking the force sample.
@@ -98,7 +99,7 @@ class AlgorithmSpec:
     config: type
     params: np.dtype
     state: np.dtype
-    pack: Callable[[Any, PackContext], tuple[np.ndarray, np.ndarray]]
+    pack: Callable[[Any, PackContext], tuple[np.ndarray, np.ndarray, np.ndarray]]
     step: Any
     summary: str
     set_input: Any = None

@@ -136,8 +136,8 @@ class CalibrationProblem:
                 raise ConfigError(_not_identifiable_message(self.theta_names, dirs[0]))
         self.grids = {i: self.workpiece_grid(i) for i in self.nuisance if i not in (wp_start or {})}
         self.wp_start = {i: (wp_start or {}).get(i) or self.grids[i][0][1] for i in self.nuisance}
-        self.args = {"contact_logs": contact_logs, "free_logs": free_logs, "gripper": self.gripper_given,
-                     "u_max_V": u_max_V,
+        self.args: dict[str, Any] = {"contact_logs": contact_logs, "free_logs": free_logs,
+                     "gripper": self.gripper_given, "u_max_V": u_max_V,
                      "hold": self.hold, "inductance_H": start["L_a"] if self.has_inductance else None,
                      "reference": [None if e.workpiece is None else Workpiece(k_w=e.workpiece[0], b_w=e.workpiece[1],
                                                                               m_w=e.workpiece[2])
@@ -195,7 +195,9 @@ class CalibrationProblem:
         out = []
         for i, e in enumerate(self.experiments):
             A, B, C = self._model(e, vals, wps.get(i))
-            out.append(projected_residual(responses(A, B, C, e.log.u_V, e.log.sample_period_s), e.y))
+            Ts = e.log.sample_period_s
+            assert Ts is not None  # a Log sets it on construction
+            out.append(projected_residual(responses(A, B, C, e.log.u_V, Ts), e.y))
         return out
 
     def residual(self, theta: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
@@ -226,7 +228,9 @@ class CalibrationProblem:
                 for m_w in (0.05, 0.3):
                     wp = (float(k_w), b_w, m_w)
                     A, B, C = self._model(e, self.start, wp)
-                    r, _ = projected_residual(responses(A, B, C, e.log.u_V, e.log.sample_period_s), e.y)
+                    Ts = e.log.sample_period_s
+                    assert Ts is not None  # a Log sets it on construction
+                    r, _ = projected_residual(responses(A, B, C, e.log.u_V, Ts), e.y)
                     out.append((float(r @ r), wp))
         return sorted(out)
 

@@ -101,6 +101,6 @@ def apply_sets(sc: Any, items: Sequence[str] | None) -> Any:
                 current = "physical" if registry.get("controller", ctrl).uses_estimator else "none"
             _named("estimator", parts[1:], value, shown, raw, current)
         else:
-            valid = (*_PLAIN, "controller", "estimator")
-            raise ConfigError(f"--set {shown}: unknown section {section!r}; valid: {', '.join(valid)}")
+            sections = (*_PLAIN, "controller", "estimator")
+            raise ConfigError(f"--set {shown}: unknown section {section!r}; valid: {', '.join(sections)}")
     return scenario_from_dict(raw, base=sc, source="--set")

@@ -38,6 +38,7 @@ def sweep_figure(df: Any) -> Any:
         ax = fig.add_subplot()
         done = df["termination"] == "completed"
         norm, _ = colour_norm(df.loc[done, "overshoot_pct"].to_numpy(float))  # the heatmaps' scale
+        assert norm.vmin is not None  # colour_norm sets both limits
         log = isinstance(norm, LogNorm)
         for i, c in enumerate(ctrls):
             v = df.loc[done & (df["controller"] == c), "overshoot_pct"].to_numpy(float)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numba
 import numpy as np
@@ -174,10 +175,10 @@ def finite8(x) -> bool:
 
 
 # ------------------------------------------------------------------------------------------------ packing
-def bank_values(cfg: EstimatorConfig, gripper: Gripper, Ts: float, nominal: Workpiece) -> dict[str, object]:
+def bank_values(cfg: EstimatorConfig, gripper: Gripper, Ts: float, nominal: Workpiece) -> dict[str, Any]:
     """The :data:`PARAM_FIELDS` values for a configuration, a gripper model, a period and a nominal workpiece."""
     lam = np.array([cfg.lambda1, *cfg.lambdas])
-    vals: dict[str, object] = {"lam": lam}
+    vals: dict[str, Any] = {"lam": lam}
     phi = np.empty(4)
     g0 = np.empty(4)
     g1 = np.empty(4)
@@ -214,7 +215,7 @@ def reference_scale(transfer: Callable[[np.ndarray], np.ndarray]) -> float:
 
 
 def pack_bank(cfg: EstimatorConfig, gripper: Gripper, Ts: float, nominal: Workpiece, params: np.dtype,
-              state: np.dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, object]]:
+              state: np.dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
     """Records of an estimator built on the bank, with the bank's fields filled and the nominal estimate.
 
     Returns ``(p, s, out, bank)``; the estimator fills its own fields. ``out.theta`` starts at the nominal

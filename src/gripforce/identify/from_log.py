@@ -196,7 +196,7 @@ def _pinned(config: Any, wp: np.ndarray) -> list[str]:
     names = []
     for i, name in enumerate(_WP_NAMES):
         lo, hi = getattr(config, f"{name}_min", None), getattr(config, f"{name}_max", None)
-        if lo is None or not math.isfinite(wp[i]):
+        if lo is None or hi is None or not math.isfinite(wp[i]):
             continue
         for bound in (lo, hi):
             if abs(wp[i] - bound) <= _EDGE_RTOL * max(abs(bound), 1e-300):

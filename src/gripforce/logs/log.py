@@ -367,7 +367,8 @@ def read_log(source: str | Path | Any, *, metadata: Mapping[str, Any] | None = N
     else:
         raise ConfigError(f"read_log takes a path or a pandas.DataFrame, got {type(source).__name__}")
     fields = _metadata_fields(metadata if metadata is not None else meta, src)
-    log = Log(**{name: cols.get(name) for name in COLUMNS}, **fields, time_tolerance=time_tolerance, source=src)
+    columns: dict[str, Any] = {name: cols.get(name) for name in COLUMNS}  # None for an absent optional column
+    log = Log(**columns, **fields, time_tolerance=time_tolerance, source=src)
     check_saturation(log, u_max_V=u_max_V, samples=saturation_samples)
     return log
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import types
+from typing import Any
 
 import numba
 import numpy as np
@@ -140,7 +141,7 @@ to the compiled code."""
 _calls = 0
 
 
-def _plain(fn: object) -> object:
+def _plain(fn: Any) -> Any:
     """``fn``'s source as plain Python, calling its compiled helpers' sources as plain Python too."""
     if not hasattr(fn, "py_func"):  # NUMBA_DISABLE_JIT=1: numba.njit returned the plain function itself
         return fn

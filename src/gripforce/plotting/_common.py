@@ -31,7 +31,7 @@ DEFAULT_DPI = 300.0
 """Resolution of raster output [dots per inch]: print quality at the figure's size."""
 
 # Sized for a printed page: a two-column figure is about 7 in wide, so 8 pt text stays readable at 1:1.
-_STYLE = {
+_STYLE: dict[Any, Any] = {  # keys: rcParams names (matplotlib types them as a Literal)
     "font.size": 8.0,
     "axes.titlesize": 8.0,
     "axes.labelsize": 8.0,

@@ -177,6 +177,7 @@ def plot_heatmap(df: Any, metric: str, path: str | Path | None = None, *, title:
     data = {c: _panel_data(df[df["controller"] == c], metric) for c in ctrls}
     pool = np.concatenate([p["Z"].ravel() if p["grid"] else p["v"] for p in data.values()] or [np.empty(0)])
     norm, extend = colour_norm(pool)
+    assert norm.vmin is not None and norm.vmax is not None  # colour_norm sets both limits
     diverging = norm.vmin < 0
     base = mpl.colormaps["RdBu_r" if diverging else "viridis"]
     cmap = base.with_extremes(bad="0.75", under=base(0.0))
@@ -267,6 +268,7 @@ def _drawable(v: np.ndarray, norm: Normalize) -> np.ndarray:
     """
     if not isinstance(norm, LogNorm):
         return v
+    assert norm.vmin is not None  # colour_norm sets both limits
     with np.errstate(invalid="ignore"):
         return np.where(v < norm.vmin, 0.5 * norm.vmin, v)
 

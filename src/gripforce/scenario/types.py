@@ -100,12 +100,12 @@ class Scenario:
             object.__setattr__(self, "controller_config", ctrl.config())
         elif type(self.controller_config) is not ctrl.config:
             raise ConfigError(f"controller {self.controller!r} needs a {ctrl.config.__name__}")
-        name = self.estimator
-        if name is None:
-            name = "physical" if ctrl.uses_estimator else "none"
-            object.__setattr__(self, "estimator", name)
-        est = registry.get("estimator", name)
-        if name == "none":
+        est_name = self.estimator
+        if est_name is None:
+            est_name = "physical" if ctrl.uses_estimator else "none"
+            object.__setattr__(self, "estimator", est_name)
+        est = registry.get("estimator", est_name)
+        if est_name == "none":
             if ctrl.uses_estimator:
                 others = [n for n in registry.names("estimator") if n != "none"]
                 raise ConfigError(f"controller {self.controller!r} needs an estimator: {', '.join(others)}")
@@ -113,7 +113,7 @@ class Scenario:
         elif self.estimator_config is None:
             object.__setattr__(self, "estimator_config", est.config())
         elif type(self.estimator_config) is not est.config:
-            raise ConfigError(f"estimator {name!r} needs a {est.config.__name__}")
+            raise ConfigError(f"estimator {est_name!r} needs a {est.config.__name__}")
         check_phases(self.protocol, self.simulation.sample_period_s)
 
     @property

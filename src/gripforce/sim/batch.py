@@ -44,7 +44,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
                          termination=np.empty(nc, dtype=np.int8), steps=np.empty(nc, dtype=np.int64))
     # A single case runs on the calling thread: starting the thread pool costs more than the case.
     kernel = engine.run_batch if parallel and nc > 1 else engine.run_batch_serial
-    key = f"{kernel.__name__}:{first.estimator}:{first.controller}"
+    name = kernel.__name__  # type: ignore[attr-defined]  # numba's Dispatcher has its function's __name__
+    key = f"{name}:{first.estimator}:{first.controller}"
     _cache.compiling_notice(key, f"the simulation kernel for {first.controller} with estimator {first.estimator}")
     kernel(b, out)
     _cache.compiled(key)

@@ -78,7 +78,7 @@ class SimulationResult:
         from gripforce.logs import Log
 
         n = self.steps
-        extra = {}
+        extra: dict[str, Any] = {}
         if "x_r_m" in self.signals:
             extra["position_m"] = self.signals["x_r_m"][:n]
         sc = self.scenario

@@ -93,14 +93,14 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
         cols[f"gripper.{f}"] = np.array([getattr(s.gripper, f) for s in scs], dtype=float)
     cols["sensor.noise_std_N"] = np.array([s.sensor.noise_std_N for s in scs])
     cols["simulation.sample_period_s"] = np.array([s.sample_period_s for s in scs])
-    for a in spec.extra_columns():
+    for ax in spec.extra_columns():
         blk_axes = {x.path for x in spec._blocks[chunk.block].axes}
-        if a.path in blk_axes:
-            vals = [spec.case_values(chunk.block, int(j))[0][a.path] for j in samples]
-            cols[a.path] = ([str(v) for v in vals] if a.is_text else np.array(vals, dtype=np.int64) if a.is_int
-                            else np.array(vals, dtype=float))
+        if ax.path in blk_axes:
+            vals = [spec.case_values(chunk.block, int(j))[0][ax.path] for j in samples]
+            cols[ax.path] = ([str(v) for v in vals] if ax.is_text else np.array(vals, dtype=np.int64) if ax.is_int
+                             else np.array(vals, dtype=float))
         else:  # an axis of another controller's or estimator's block
-            cols[a.path] = [None] * n if a.is_text or a.is_int else np.full(n, np.nan)
+            cols[ax.path] = [None] * n if ax.is_text or ax.is_int else np.full(n, np.nan)
     for k, m in enumerate(METRIC_NAMES):
         cols[m] = res.metrics[:, k]
     for k, c in enumerate(EST_COLUMNS):

@@ -78,8 +78,8 @@ def load_sweep_config(path: str | Path) -> dict[str, Any]:
     grid = sw.get("grid", {})
     if not isinstance(grid, Mapping):
         raise ConfigError(f"{p}: [sweep.grid] must be a table")
-    for path, spec in grid.items():
-        name = f"{p}: [sweep.grid] {path!r}"
+    for field_path, spec in grid.items():
+        name = f"{p}: [sweep.grid] {field_path!r}"
         if isinstance(spec, list):
             if not spec:
                 raise ConfigError(f"{name}: empty list of values")
@@ -98,6 +98,6 @@ def load_sweep_config(path: str | Path) -> dict[str, Any]:
             vals = make_range(spec["start"], spec["stop"], spec["count"], log=log, name=name)
         else:
             raise ConfigError(f"{name}: expected a list of values or {{start, stop, count, log}}")
-        axes.append(Axis(path, vals))
+        axes.append(Axis(field_path, vals))
     out["axes"] = tuple(axes)
     return out

@@ -41,6 +41,8 @@ class SweepResult:
         if self._df is None:
             import pandas as pd
 
+            if self.out_dir is None:
+                raise ValueError("this SweepResult has neither a table nor a directory to read results.parquet from")
             self._df = pd.read_parquet(self.out_dir / "results.parquet")
         return self._df
 

@@ -72,8 +72,8 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
             if v is not None:
                 vals = parse_range(v, name=path) if isinstance(v, str) else tuple(float(x) for x in v)
                 axes.append(Axis(path, vals))
-        for path, vals in (grid or {}).items():
-            axes.append(Axis(path, tuple(vals)))
+        for path, given in (grid or {}).items():
+            axes.append(Axis(path, tuple(given)))
         if not axes and not monte_carlo:
             axes = [Axis("workpiece.k_w", make_range(KNOWN_BOX.k_w_min, KNOWN_BOX.k_w_max, 20)),
                     Axis("workpiece.b_w", make_range(KNOWN_BOX.b_w_min, KNOWN_BOX.b_w_max, 10))]
@@ -199,7 +199,7 @@ def _sweep_into(spec: SweepSpec, d: Path, *, chunk_size: int | None, resume: boo
         "cases_per_controller": spec.block_sizes(),
         "chunk_size": chunk_size,
         "chunks": [part_record(c, records.get(c.id, {}).get("sha256")) for c in plan],
-        "results": old.get("results") if results_ok else None,
+        "results": old.get("results") if results_ok and old is not None else None,  # results_ok implies old
         "save_traces": save_traces,
         "status": "running",
         "runs": runs,

@@ -294,7 +294,7 @@ class Store:
                     for ch in plan:
                         rec = records.get(ch.id)
                         data = _read(self.parts / ch.file) if _record_fits(ch, rec) else b""
-                        if not data or sha256_bytes(data) != rec["sha256"]:
+                        if not data or not isinstance(rec, Mapping) or sha256_bytes(data) != rec["sha256"]:
                             raise IntegrityError(f"{self.parts / ch.file} changed on disk during this run (it no "
                                                  f"longer matches its record); run again with --resume to "
                                                  f"recompute it")

@@ -122,7 +122,7 @@ class Program:
 
     def _check_numba(self, src: Source, disp: Any, tf: TranslatedFunction) -> None:
         """numba must compile the function for these types and give the translation's result type."""
-        d = disp if disp is not None else numba.njit(src.func)
+        d: Any = disp if disp is not None else numba.njit(src.func)  # numba's hints type overloads loosely
         try:
             d.compile(tf.argtypes)
             want = d.overloads[tf.argtypes].signature.return_type
@@ -131,7 +131,8 @@ class Program:
             raise src.error(src.node, f"numba cannot compile it for {tf.argtypes}: {first}",
                             f"def {src.node.name}(...)") from None
         if isinstance(want, nt.BaseTuple):  # numba keeps literal types inside a returned tuple
-            want = nt.Tuple(tuple(unlit(t) for t in want))
+            # numba's tuple types iterate over their element types; its hints do not say so
+            want = nt.Tuple(tuple(unlit(t) for t in want))  # type: ignore[attr-defined]
         want = unlit(want)
         have = NONE if tf.ret == NONE else nt.Tuple(tf.ret) if isinstance(tf.ret, tuple) else tf.ret
         if want != have:

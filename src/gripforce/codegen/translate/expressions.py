@@ -316,8 +316,9 @@ class Expressions:
         e = self.scalar(self.expr(node.operand, test=isinstance(node.op, ast.Not)), node.operand)
         if isinstance(node.op, ast.Not):  # one operand: a writing call may stand here
             return e.with_(text=f"!{paren(e, UNARY)}", ty=BOOL, prec=UNARY, const=MISSING, infix=None)
-        pyop: Callable[[Any], Any] = {ast.USub: operator.neg, ast.UAdd: operator.pos,
-                                      ast.Invert: operator.invert}[type(node.op)]
+        ops: dict[type[ast.unaryop], Callable[[Any], Any]] = {ast.USub: operator.neg, ast.UAdd: operator.pos,
+                                                             ast.Invert: operator.invert}
+        pyop = ops[type(node.op)]
         sig = resolve(pyop, (e.ty,))
         if sig is None or unlit(sig.return_type) not in SCALARS:
             raise self.err(node, f"numba has no such unary operator for {unlit(e.ty)}")
