@@ -172,3 +172,17 @@ def test_calibration_views(calibration):
     assert float(log_row[3].split(" ")[0]) == pytest.approx(c.logs[0]["residual_rms"], rel=5e-3)
     assert float(log_row[4]) == pytest.approx(c.logs[0]["whiteness"]["p_value"], rel=5e-3, abs=1e-12)
     assert _image(p)[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("controller", ["pi", "vss"])
+def test_simulation_view_shows_both_overshoots(controller):
+    run = simulate(scenario=Scenario(protocol=SHORT, controller=controller))  # both overshoot (5 % and 0.3 %)
+    table = {r[0]: r[1:] for r in _parse(display.simulation_html(run)).rows[1:]}
+    # Reference: the spec's absolute-level overshoot from the raw trace, 100 max(0, max y - r) / r over the force
+    # phase (y the true force, r the reference where the run ends).
+    y = run.signals["y_true_N"][run.k_force:run.steps]
+    r = float(run.signals["y_ref_N"][run.steps - 1])
+    want = max(0.0, 100.0 * (float(np.max(y)) - r) / r)
+    value, unit = table["overshoot_abs_pct (of the absolute level)"]
+    assert unit == "%" and float(value) == pytest.approx(want, rel=1e-5, abs=1e-9)
+    assert float(table["overshoot_pct"][0]) == pytest.approx(run.metrics["overshoot_pct"], rel=1e-5)

@@ -266,6 +266,8 @@ def simulation_html(result: Any, *, figure: str | None = "png") -> str:
              f"{html.escape(simulation_condition(result))}: <b>{html.escape(result.termination)}</b> "
              f"after {result.steps} steps")
     rows = [(k, _num(result.metrics[k], 6), METRIC_UNITS.get(k, "")) for k in METRIC_NAMES]
+    # the spec's convention beside step_info's (the relation is in SimulationResult.overshoot_abs_pct)
+    rows.append(("overshoot_abs_pct (of the absolute level)", _num(result.overshoot_abs_pct, 6), "%"))
     units = {"k_w": "N/m", "b_w": "N·s/m", "m_w": "kg"}
     rows += [(f"identified {k}", _num(v, 6), units[k]) for k, v in result.identified.items() if v is not None]
     table = _table(("metric (force phase; overshoot of the step increment)", "value", "unit"), rows)
