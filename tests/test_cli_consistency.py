@@ -84,7 +84,7 @@ def test_version():
 def test_set_equals_the_same_keys_in_a_file(tmp_path):
     cfg = tmp_path / "s.toml"
     cfg.write_text(textwrap.dedent("""\
-        [controller."vss-ao"]
+        [controller."vss-ao-online"]
         c = 25
         [sensor]
         noise_std_N = 0.01
@@ -98,7 +98,7 @@ def test_set_equals_the_same_keys_in_a_file(tmp_path):
                    "--out", str(out)]))
     assert a == b
     saved = tomllib.loads((out / "scenario.toml").read_text())
-    assert saved["controller"]["vss-ao"]["c"] == 25.0 and saved["sensor"]["noise_std_N"] == 0.01
+    assert saved["controller"]["vss-ao-online"]["c"] == 25.0 and saved["sensor"]["noise_std_N"] == 0.01
 
 
 def test_set_named_controller_estimator_and_choice(tmp_path):
@@ -135,7 +135,7 @@ def test_set_overrides_flags_and_config(tmp_path):
     ("workpiece.k_w=-5", ("workpiece.k_w",)),
     ("workpiece.k_w=nan", ("workpiece.k_w",)),
     ("workpiece.k_w=true", ("workpiece.k_w",)),
-    ("controller.c=0", ("controller.vss-ao.c",)),
+    ("controller.c=0", ("controller.vss-ao-online.c",)),
     ("sensor.seed=1.5", ("sensor.seed",)),
     ("sensor.delay_samples=-1", ("sensor.delay_samples",)),
     ("protocol.reference=sine", ("protocol.reference",)),
