@@ -9,7 +9,7 @@ the estimator sees only the sampled, optionally noisy force and the held input, 
 500.0000...
 
 Definitions used in the report (:meth:`IdentificationResult.summary`)
---------------------------------------------------------------------
+---------------------------------------------------------------------
 ``theta_rel_error``
     ``max_i |thetahat_i - theta_i| / |theta_i|`` over the 8 canonical parameters ``(a_1..4, b_1..4)`` at the
     end of the run; ``theta`` is the true canonical parameter vector of the plant for the estimator's
@@ -141,6 +141,16 @@ class IdentificationResult:
     theta_true: np.ndarray
     workpiece_hat: np.ndarray | None  # (m_w, b_w, k_w), physical only
     _tracked: np.ndarray | None = dataclasses.field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        from gripforce.display import identification_repr
+
+        return identification_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import identification_html
+
+        return identification_html(self)
 
     @property
     def estimator(self) -> str:

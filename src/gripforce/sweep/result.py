@@ -26,16 +26,28 @@ class SweepResult:
         self.manifest = dict(manifest or {})
         self._df = frame
 
+    def __repr__(self) -> str:
+        from gripforce.display import sweep_repr
+
+        return sweep_repr(self)
+
+    def _repr_html_(self) -> str:
+        from gripforce.display import sweep_html
+
+        return sweep_html(self)
+
     def to_dataframe(self) -> Any:
         """One row per case (pandas): inputs, seeds, metrics, identified parameters, termination."""
         if self._df is None:
             import pandas as pd
 
+            if self.out_dir is None:
+                raise ValueError("this SweepResult has neither a table nor a directory to read results.parquet from")
             self._df = pd.read_parquet(self.out_dir / "results.parquet")
         return self._df
 
     def worst(self, metric: str, n: int = 1) -> Any:
-        """The ``n`` worst cases of each controller for ``metric`` (largest |value|; a case that did not
+        """The ``n`` worst cases of each controller for ``metric`` (largest ``|value|``; a case that did not
         complete, hence has no metric, is worse than any that did)."""
         return worst_cases(self.to_dataframe(), metric, n)
 
