@@ -6,7 +6,7 @@ estimator adapting, then a 1 s, 10 N force step with the estimates frozen. The p
 results, runner); this module gathers them for users.
 """
 
-from gripforce.scenario import Protocol, Scenario, Sensor, SimulationConfig, load_scenario, scenario_from_dict
+from gripforce.scenario import Grasp, Protocol, Scenario, Sensor, SimulationConfig, load_scenario, scenario_from_dict
 from gripforce.sim.batch import simulate, simulate_batch
 from gripforce.sim.case import pack_algorithms, pack_batch
 from gripforce.sim.protocol import MULTISINE_FREQS_HZ, ProtocolArrays, multisine, prbs, protocol_arrays
@@ -16,6 +16,7 @@ from gripforce.sim.runner import Runner
 __all__ = [
     "MULTISINE_FREQS_HZ",
     "BatchResult",
+    "Grasp",
     "Protocol",
     "ProtocolArrays",
     "Runner",

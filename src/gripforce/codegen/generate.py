@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from gripforce import registry
-from gripforce.codegen import c_text
+from gripforce.codegen import c_grasp, c_text
 from gripforce.codegen.translate import TranslateError, translate
 from gripforce.codegen.translate.calls import GENERIC
 from gripforce.errors import ConfigError
@@ -28,7 +28,7 @@ __all__ = ["FILES", "PRECISIONS", "CodegenError", "check_supported", "generate",
 PRECISIONS: tuple[str, ...] = ("double", "float")
 FILES: tuple[str, ...] = ("gripforce_ctrl.h", "gripforce_ctrl.c", "example_main.c")
 _PREFIX_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-API = ("init", "observe", "freeze", "step", "status", "clear_faults", "state")
+API = ("init", "observe", "freeze", "step", "status", "clear_faults", "state", "phase")
 
 
 class CodegenError(ConfigError):
@@ -80,8 +80,20 @@ def _records(sc: Any) -> dict[str, np.ndarray]:
     p = pack_algorithms(sc)
     bp = new_record(board.PARAMS, {"u_max": sc.simulation.u_max_V,
                                    "y_bound": board.PLAUSIBILITY_FACTOR * sc.simulation.force_limit_N})
-    return {"bp": bp, "bs": new_record(board.STATE), "ep": p.ep, "es": p.es, "eo": p.eo, "cp": p.cp, "cs": p.cs,
+    recs = {"bp": bp, "bs": new_record(board.STATE), "ep": p.ep, "es": p.es, "eo": p.eo, "cp": p.cp, "cs": p.cs,
             "co": p.co}
+    if sc.grasp is not None:
+        from gripforce.sim.supervisor import pack_supervisor
+
+        recs["gp"], recs["gs"] = pack_supervisor(sc)
+    return recs
+
+
+def _order(sc: Any) -> tuple[str, ...]:
+    """The record arguments of the translated board step, in order."""
+    if sc.grasp is not None:
+        return ("bp", "bs", "gp", "gs", "ep", "es", "eo", "cp", "cs", "co")
+    return ("bp", "bs", "ep", "es", "eo", "cp", "cs", "co")
 
 
 def _translate_board(sc: Any, recs: dict[str, np.ndarray], prefix: str, precision: str) -> Any:
@@ -90,14 +102,22 @@ def _translate_board(sc: Any, recs: dict[str, np.ndarray], prefix: str, precisio
     _install_dispatch()
     T = {k: numba.from_dtype(v.dtype) for k, v in recs.items()}
     f8 = numba.float64
-    order = ("bp", "bs", "ep", "es", "eo", "cp", "cs", "co")
+    order = _order(sc)
     est, ctl = _c_name(sc.estimator or "none"), _c_name(sc.controller)
     names = {recs["bp"].dtype: f"{prefix}board_params", recs["bs"].dtype: f"{prefix}board_state",
              recs["ep"].dtype: f"{prefix}{est}_params", recs["es"].dtype: f"{prefix}{est}_state",
              recs["eo"].dtype: f"{prefix}estimate", recs["cp"].dtype: f"{prefix}{ctl}_params",
              recs["cs"].dtype: f"{prefix}{ctl}_state", recs["co"].dtype: f"{prefix}control_output"}
-    sigs = {board.observe: (*(T[k] for k in order), f8, f8), board.step: (*(T[k] for k in order), f8, f8, f8),
-            board.status: (T["bs"], T["eo"])}
+    if sc.grasp is not None:
+        from gripforce.sim import grasp_board
+
+        names[recs["gp"].dtype] = f"{prefix}grasp_params"
+        names[recs["gs"].dtype] = f"{prefix}grasp_state"
+        sigs = {grasp_board.grasp_step: (*(T[k] for k in order), f8, numba.int64),
+                grasp_board.phase: (T["gs"],), board.status: (T["bs"], T["eo"])}
+    else:
+        sigs = {board.observe: (*(T[k] for k in order), f8, f8),
+                board.step: (*(T[k] for k in order), f8, f8, f8), board.status: (T["bs"], T["eo"])}
     try:
         return translate(list(sigs), sigs, precision=precision, prefix=prefix, struct_names=names, export=False,
                          check_numba=False, reserved=[prefix + a for a in API])
@@ -134,12 +154,19 @@ def generate(scenario: Any = None, prefix: str = "gf_", precision: str = "double
     _check_options(sc, prefix, precision)
     recs = _records(sc)
     tr = _translate_board(sc, recs, prefix, precision)
-    ex = _translate_example(prefix)
+    ex = _translate_example(prefix) if sc.grasp is None else None
     info = c_text.Info(version=__version__, controller=sc.controller, estimator=sc.estimator or "none",
                        Ts=float(sc.sample_period_s), precision=precision, prefix=prefix,
                        u_max=float(sc.simulation.u_max_V), y_bound=float(recs["bp"]["y_bound"][0]),
                        scenario_toml=sc.to_toml())
-    structs = {k: tr.entries["step"].structs[i] for i, k in enumerate(("bp", "bs", "ep", "es", "eo", "cp", "cs", "co"))}
+    if sc.grasp is not None:
+        structs = {k: tr.entries["grasp_step"].structs[i] for i, k in enumerate(_order(sc))}
+        return {
+            "gripforce_ctrl.h": c_grasp.header(info, tr, structs),
+            "gripforce_ctrl.c": c_grasp.source(info, tr, structs, recs),
+            "example_main.c": c_grasp.example(info),
+        }
+    structs = {k: tr.entries["step"].structs[i] for i, k in enumerate(_order(sc))}
     plant = sampled.pack_linear(sc.gripper, sc.workpiece, sc.sample_period_s)
     return {
         "gripforce_ctrl.h": c_text.header(info, tr, structs),
@@ -159,8 +186,8 @@ def layouts(scenario: Any = None, prefix: str = "gf_", precision: str = "double"
     _check_options(sc, prefix, precision)
     recs = _records(sc)
     tr = _translate_board(sc, recs, prefix, precision)
-    names = tr.entries["step"].structs
-    return {k: tr.structs[names[i]] for i, k in enumerate(("bp", "bs", "ep", "es", "eo", "cp", "cs", "co"))}
+    names = tr.entries["grasp_step" if sc.grasp is not None else "step"].structs
+    return {k: tr.structs[names[i]] for i, k in enumerate(_order(sc))}
 
 
 def write(scenario: Any = None, out_dir: str | Path = ".", prefix: str = "gf_", precision: str = "double"

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from gripforce.codegen.c_grasp import STATE as _GRASP_STATE
 from gripforce.codegen.c_text import _STATE
 from gripforce.codegen.generate import CodegenError, layouts, write
 from gripforce.codegen.translate.build import STRICT_FLAGS
@@ -37,14 +38,18 @@ def compile_c(directory: Path, sources: list[str], output: str, *, shared: bool 
 class GeneratedController:
     """The C API of a built ``gripforce_ctrl.c``; the state lives in a numpy buffer (:attr:`state`)."""
 
-    def __init__(self, library: Path, prefix: str, state_dtype: np.dtype) -> None:
+    def __init__(self, library: Path, prefix: str, state_dtype: np.dtype, *, grasp: bool = False) -> None:
         self.dll = ctypes.CDLL(str(library))
+        self.grasp = grasp
         self.state = np.zeros(1, dtype=state_dtype)
         self._ptr = ctypes.c_void_p(self.state.ctypes.data)
         d, i, v = ctypes.c_double, ctypes.c_int, ctypes.c_void_p
         self._fns: dict[str, Any] = {}
-        for name, args, res in (("init", [v], None), ("observe", [v, d, d], d), ("freeze", [v, i], None),
-                                ("step", [v, d, d, d], d), ("status", [v], i), ("clear_faults", [v], None)):
+        api = ((("init", [v], None), ("step", [v, d, ctypes.c_int64], d), ("phase", [v], i), ("freeze", [v, i], None),
+                ("status", [v], i), ("clear_faults", [v], None)) if grasp else
+               (("init", [v], None), ("observe", [v, d, d], d), ("freeze", [v, i], None), ("step", [v, d, d, d], d),
+                ("status", [v], i), ("clear_faults", [v], None)))
+        for name, args, res in api:
             fn = getattr(self.dll, prefix + name)
             fn.argtypes = args
             fn.restype = res
@@ -60,8 +65,17 @@ class GeneratedController:
     def freeze(self, frozen: bool = True) -> None:
         self._fns["freeze"](self._ptr, 1 if frozen else 0)
 
-    def step(self, y_N: float, y_ref_N: float, y_ref_dot_N_per_s: float = 0.0) -> float:
+    def step(self, y_N: float, y_ref_N: float | None = None, y_ref_dot_N_per_s: float = 0.0, *,
+             encoder_count: int | None = None) -> float:
+        """``gf_step``: ``(y, y_ref, y_ref_dot)``, or for a grasp scenario ``(y, encoder_count)``."""
+        if self.grasp:
+            return float(self._fns["step"](self._ptr, float(y_N), int(encoder_count or 0)))
         return float(self._fns["step"](self._ptr, float(y_N), float(y_ref_N), float(y_ref_dot_N_per_s)))
+
+    @property
+    def phase(self) -> int:
+        """``gf_phase`` (grasp scenarios): an index into :data:`gripforce.sim.supervisor.PHASES`."""
+        return int(self._fns["phase"](self._ptr))
 
     @property
     def status(self) -> int:
@@ -85,7 +99,8 @@ def build_controller(scenario: Any, directory: str | Path, *, precision: str = "
     align = 4 if precision == "float" else 8
     names, formats, offsets = [], [], []
     off = 0
-    for member, key, _ in _STATE:
+    grasp = getattr(scenario, "grasp", None) is not None
+    for member, key, _ in (_GRASP_STATE if grasp else _STATE):
         dt = parts[key]
         off = -(-off // align) * align
         names.append(member)
@@ -93,4 +108,4 @@ def build_controller(scenario: Any, directory: str | Path, *, precision: str = "
         offsets.append(off)
         off += dt.itemsize
     state = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": -(-off // align) * align})
-    return GeneratedController(lib, prefix, state)
+    return GeneratedController(lib, prefix, state, grasp=grasp)

@@ -10,6 +10,7 @@ from typing import Any
 from gripforce import registry
 from gripforce.errors import ConfigError
 from gripforce.params import Gripper
+from gripforce.scenario.grasp import Grasp
 from gripforce.scenario.toml import read_toml, replace_checked
 from gripforce.scenario.types import Scenario
 
@@ -45,7 +46,8 @@ def _named_section(raw: Mapping[str, Any], key: str, default: str | None, valid:
 def scenario_from_dict(raw: Mapping[str, Any], *, base: Scenario | None = None, source: str = "scenario") -> Scenario:
     """Build a scenario from parsed TOML (see :func:`load_scenario`)."""
     sc = base if base is not None else Scenario()
-    allowed = {"gripper", "model_gripper", "workpiece", "controller", "estimator", "protocol", "sensor", "simulation"}
+    allowed = {"gripper", "model_gripper", "workpiece", "controller", "estimator", "protocol", "sensor", "simulation",
+               "grasp"}
     unknown = sorted(set(raw) - allowed)
     if unknown:
         raise ConfigError(f"{source}: unknown table(s) {', '.join(unknown)}; "
@@ -54,6 +56,8 @@ def scenario_from_dict(raw: Mapping[str, Any], *, base: Scenario | None = None, 
     for key in ("gripper", "workpiece", "protocol", "sensor", "simulation"):
         if key in raw:
             ch[key] = replace_checked(getattr(sc, key), key, raw[key])
+    if "grasp" in raw:
+        ch["grasp"] = replace_checked(sc.grasp or Grasp(), "grasp", raw["grasp"])
     if "model_gripper" in raw:
         ch["model_gripper"] = replace_checked(sc.model_gripper or Gripper(), "model_gripper", raw["model_gripper"])
     cname, ctable = _named_section(raw, "controller", sc.controller, registry.names("controller"), source)

@@ -14,9 +14,14 @@ from typing import Any, ClassVar
 from gripforce import registry
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.params import SOFT, Gripper, Params, Workpiece, choice, flag, integer, param
+from gripforce.scenario.grasp import Grasp
 from gripforce.scenario.toml import dump_toml
 
-__all__ = ["Protocol", "Scenario", "Sensor", "SimulationConfig", "check_phases"]
+__all__ = ["PLANTS", "Grasp", "Protocol", "Scenario", "Sensor", "SimulationConfig", "check_phases"]
+
+PLANTS = ("hybrid", "linear")
+"""The plant models: spec §8's hybrid contact plant (unilateral contact, gap, L_a, current limit, encoder), or the
+linear in-contact plant of spec §2, which can pull on the workpiece (kept for comparison)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,6 +66,8 @@ class SimulationConfig(Params):
     u_max_V: float = param(24.0, "V", doc="command saturation")
     force_limit_N: float = param(1e3, "N", doc="a case ends as force_limit above this true force")
     saturation_limit_s: float = param(0.2, "s", doc="a case ends as saturated after this long at the limit")
+    plant: str = choice("hybrid", PLANTS, "plant model: hybrid (spec §8: unilateral contact, the gripper's L_a, "
+                        "i_max and encoder) or linear (spec §2: always in contact, may pull)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -82,6 +89,7 @@ class Scenario:
     protocol: Protocol = field(default_factory=Protocol)
     sensor: Sensor = field(default_factory=Sensor)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    grasp: Grasp | None = None  # the grasp protocol (issue #13) instead of the reference protocol
 
     def __post_init__(self) -> None:
         for name, typ in (("gripper", Gripper), ("workpiece", Workpiece), ("protocol", Protocol), ("sensor", Sensor),
@@ -115,6 +123,13 @@ class Scenario:
         elif type(self.estimator_config) is not est.config:
             raise ConfigError(f"estimator {name!r} needs a {est.config.__name__}")
         check_phases(self.protocol, self.simulation.sample_period_s)
+        if self.grasp is not None:
+            if not isinstance(self.grasp, Grasp):
+                raise ConfigError(f"Scenario.grasp must be a Grasp or None, got {type(self.grasp).__name__}")
+            check_grasp(self)
+        elif self.simulation.plant == "linear" and (self.gripper.L_a > 0.0 or self.gripper.i_max > 0.0):
+            raise ConfigError("simulation.plant = 'linear' has no armature inductance or current limit; "
+                              "use the hybrid plant (the default) with gripper.L_a or gripper.i_max")
 
     @property
     def sample_period_s(self) -> float:
@@ -139,6 +154,8 @@ class Scenario:
         if self.estimator_config is not None:
             tables[f'estimator."{self.estimator}"'] = self.estimator_config
         tables.update(protocol=self.protocol, sensor=self.sensor, simulation=self.simulation)
+        if self.grasp is not None:
+            tables["grasp"] = self.grasp
         return dump_toml(tables, header)
 
     def to_dict(self) -> dict[str, Any]:
@@ -153,6 +170,8 @@ class Scenario:
             "sensor": dataclasses.asdict(self.sensor),
             "simulation": dataclasses.asdict(self.simulation),
         }
+        if self.grasp is not None:
+            out["grasp"] = dataclasses.asdict(self.grasp)
         return out
 
 
@@ -166,3 +185,18 @@ def check_phases(protocol: Protocol, Ts: float) -> None:
                                  f"a whole multiple of the sample period Ts = {Ts:g} s")
     if protocol.identification_s + protocol.force_phase_s < Ts:
         raise ParameterError("simulation.sample_period_s", Ts, "at most the protocol's duration")
+
+
+def check_grasp(sc: Scenario) -> None:
+    """A grasp runs on the hybrid plant, for a whole number of sample periods."""
+    g, Ts = sc.grasp, sc.simulation.sample_period_s
+    assert g is not None
+    if sc.simulation.plant != "hybrid":
+        raise ConfigError("the grasp protocol needs simulation.plant = 'hybrid' (the linear plant has no gap and "
+                          "cannot release)")
+    n = g.duration_s / Ts
+    if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise ParameterError("grasp.duration_s", g.duration_s, f"a whole multiple of the sample period Ts = {Ts:g} s")
+    if g.contact_samples * Ts >= g.duration_s:
+        raise ParameterError("grasp.contact_samples", g.contact_samples,
+                             f"fewer than the {round(n)} samples of grasp.duration_s")

@@ -16,7 +16,7 @@ from gripforce.sim.case import pack_batch
 from gripforce.sim.protocol import protocol_arrays
 from gripforce.sim.results import BatchResult, SimulationResult
 
-__all__ = ["simulate", "simulate_batch"]
+__all__ = ["signal_names", "simulate", "simulate_batch"]
 
 
 def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | None = None, seed: int | None = None,
@@ -31,6 +31,13 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
     if len(scenarios) == 0:
         raise ConfigError("simulate_batch needs at least one scenario")
     first = scenarios[0]
+    if first.grasp is not None:
+        if excitation is not None:
+            raise ConfigError("the grasp protocol has no identification phase: excitation does not apply")
+        return _simulate_grasp_batch(scenarios, case_index=case_index, seed=seed, n_traces=n_traces,
+                                     parallel=parallel)
+    if any(sc.grasp is not None for sc in scenarios):
+        raise ConfigError("a batch is either grasp scenarios or reference-protocol scenarios")
     pa = protocol_arrays(first.protocol, first.sample_period_s, excitation)
     b = pack_batch(scenarios, pa, case_index=case_index, seed=seed)
     nc = len(scenarios)
@@ -45,6 +52,40 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
     _cache.compiled(key)
     return BatchResult(metrics=out.metrics, termination=out.termination, steps=out.steps, estimates=b.eo,
                        traces=out.trace)
+
+
+def _simulate_grasp_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | None, seed: int | None,
+                          n_traces: int, parallel: bool) -> BatchResult:
+    from gripforce.sim import grasp_engine
+    from gripforce.sim.grasp_case import pack_grasp_batch
+
+    b = pack_grasp_batch(scenarios, case_index=case_index, seed=seed)
+    nc = len(scenarios)
+    n_tr = min(int(n_traces), nc)
+    out = grasp_engine.GraspOutputs(trace=np.empty((n_tr, b.n, engine.N_SIG)), metrics=np.empty((nc, N_METRICS)),
+                                    grasp=np.empty((nc, grasp_engine.N_GRASP)),
+                                    termination=np.empty(nc, dtype=np.int8), steps=np.empty(nc, dtype=np.int64))
+    kernel = grasp_engine.run_grasp_batch if parallel and nc > 1 else grasp_engine.run_grasp_batch_serial
+    first = scenarios[0]
+    key = f"{kernel.__name__}:{first.estimator}:{first.controller}"
+    _cache.compiling_notice(key, f"the grasp kernel for {first.controller} with estimator {first.estimator}")
+    kernel(b, out)
+    _cache.compiled(key)
+    return BatchResult(metrics=out.metrics, termination=out.termination, steps=out.steps, estimates=b.eo,
+                       traces=out.trace, grasp=out.grasp, phases=b.gs)
+
+
+def signal_names(sc: Scenario) -> tuple[str, ...]:
+    """The traced signals of a scenario: the paper's model has the first 18; the realistic plant adds the current
+    and the encoder, the grasp protocol its supervisor's phase (:data:`gripforce.sim.engine.TRACE_SIGNALS`)."""
+    g = sc.gripper
+    names = engine.TRACE_SIGNALS[:engine.N_SIG_REFERENCE]
+    if sc.grasp is not None or (sc.simulation.plant == "hybrid" and (g.L_a > 0.0 or g.i_max > 0.0
+                                                                      or g.counts_per_rev > 0)):
+        names += ("current_A", "encoder_count")
+    if sc.grasp is not None:
+        names += ("phase",)
+    return names
 
 
 def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None = None, **changes: Any
@@ -67,7 +108,8 @@ def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None 
     batch = simulate_batch([sc], n_traces=1, excitation=excitation)
     Ts = sc.sample_period_s
     tr = batch.traces[0]
-    signals = {name: tr[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS)}
+    names = signal_names(sc)
+    signals = {name: tr[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS) if name in names}
     metrics = {name: float(v) for name, v in zip(METRIC_NAMES, batch.metrics[0], strict=True)}
     wp = batch.estimates["workpiece"][0]
     has_wp = bool(np.all(np.isfinite(wp)))
@@ -77,7 +119,15 @@ def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None 
         "m_w": float(wp[0]) if has_wp else None,
     }
     n = tr.shape[0]
+    grasp = None
+    k_force = int(round(sc.protocol.identification_s / Ts))
+    if batch.grasp is not None:
+        from gripforce.sim.grasp_engine import GRASP_METRICS
+
+        grasp = {name: float(v) for name, v in zip(GRASP_METRICS, batch.grasp[0], strict=True)}
+        ph = signals["phase"]
+        k_force = int(np.argmax(ph >= 2)) if np.any(ph >= 2) else n  # the hand-over: squeeze or later
     return SimulationResult(scenario=sc, time_s=np.arange(n) * Ts, signals=signals, metrics=metrics,
                             termination=engine.TERMINATIONS[int(batch.termination[0])], steps=int(batch.steps[0]),
                             identified=identified, theta_hat=batch.estimates["theta"][0].copy(),
-                            k_force=int(round(sc.protocol.identification_s / Ts)))
+                            k_force=k_force, grasp=grasp)

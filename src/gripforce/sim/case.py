@@ -14,9 +14,9 @@ from gripforce.estimators import build_estimator
 from gripforce.estimators.base import OUTPUT as EST_OUTPUT
 from gripforce.layout import new_record
 from gripforce.metrics import hf_window_needs_fft
-from gripforce.plant.sampled import pack_linear
 from gripforce.scenario.types import Scenario
 from gripforce.sim.engine import METRIC_OPTIONS, WINDOW_EXACT, WINDOW_FFT, Batch
+from gripforce.sim.plants import pack_plants
 from gripforce.sim.protocol import ProtocolArrays
 
 __all__ = ["Packed", "pack_algorithms", "pack_batch"]
@@ -63,14 +63,13 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
     Ts = first.sample_period_s
     nc = len(scenarios)
     shared = dataclasses.replace(first.protocol, force_N=1.0)
-    plants: list[np.ndarray] = []
     packed: list[Packed] = []
     cache: dict[Any, Packed] = {}
     for sc in scenarios:
-        if (sc.controller, sc.estimator, sc.sample_period_s, dataclasses.replace(sc.protocol, force_N=1.0)) != (
-                first.controller, first.estimator, Ts, shared):
-            raise ConfigError("a batch shares its controller, estimator, sample period and protocol timing")
-        plants.append(pack_linear(sc.gripper, sc.workpiece, Ts))
+        if (sc.controller, sc.estimator, sc.sample_period_s, dataclasses.replace(sc.protocol, force_N=1.0),
+                sc.simulation.plant) != (first.controller, first.estimator, Ts, shared, first.simulation.plant):
+            raise ConfigError("a batch shares its controller, estimator, sample period, plant model and protocol "
+                              "timing")
         # Cases with the same model gripper and configurations share their records (copied below).
         key = (sc.model_gripper or sc.gripper, sc.controller_config, sc.estimator_config)
         if key not in cache:
@@ -81,8 +80,9 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
         raise ConfigError(f"case_index needs {nc} entries, got shape {idx.shape}")
     eo = _stack([p.eo for p in packed])
     assert eo.dtype == EST_OUTPUT
+    plant, plant_state = pack_plants(list(scenarios))
     return Batch(
-        plant=_stack(plants),
+        plant=plant, plant_state=plant_state,
         ep=_stack([p.ep for p in packed]), es=_stack([p.es for p in packed]), eo=eo,
         cp=_stack([p.cp for p in packed]), cs=_stack([p.cs for p in packed]), co=_stack([p.co for p in packed]),
         force_N=np.array([sc.protocol.force_N for sc in scenarios]),

@@ -22,8 +22,8 @@ from numba.extending import intrinsic, overload
 
 from gripforce.layout import record
 from gripforce.metrics import N_METRICS, force_metrics_exact_into, force_metrics_into
-from gripforce.plant.sampled import force, zoh_step
 from gripforce.sim.noise import case_seed, next_normal
+from gripforce.sim.plants import plant_current, plant_encoder, plant_force, plant_start, plant_step
 from gripforce.sim.sample import controller_sample
 
 __all__ = ["TERMINATIONS", "TRACE_SIGNALS", "Batch", "Outputs", "run_batch", "run_batch_serial"]
@@ -56,8 +56,12 @@ TRACE_SIGNALS = (
     "b2_hat",
     "b3_hat",
     "b4_hat",
+    "current_A",  # armature current at t_k (NaN on the linear plant)
+    "encoder_count",  # the encoder count at t_k (0 without an encoder)
+    "phase",  # the grasp supervisor's phase (gripforce.sim.supervisor.PHASES); NaN in the reference protocol
 )
 N_SIG = len(TRACE_SIGNALS)
+N_SIG_REFERENCE = 18  # the signals of the paper's model (the plant extras and the phase come after them)
 
 METRIC_OPTIONS = (0.3, 50.0, 0.02)  # steady fraction, HF cutoff [Hz], settling band (spec §7)
 
@@ -90,7 +94,8 @@ class Batch(NamedTuple):
     output records are updated in place: after a run they hold each case's final state.
     """
 
-    plant: np.ndarray  # (nc,) plant records (gripforce.plant.sampled.LINEAR)
+    plant: np.ndarray  # (nc,) plant parameter records (gripforce.sim.plants: linear or hybrid)
+    plant_state: np.ndarray  # (nc,) plant state records (in/out)
     ep: np.ndarray  # (nc,) estimator parameter records
     es: np.ndarray  # (nc,) estimator state records (in/out)
     eo: np.ndarray  # (nc,) estimator output records (in/out)
@@ -204,10 +209,8 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     # The plant state lives in scalar locals: with array state, LLVM must assume the trace and window stores alias
     # it and reloads every element each step (4x slower).
     pl = b.plant[i]
-    x0 = 0.0
-    x1 = 0.0
-    x2 = 0.0
-    x3 = 0.0
+    ps = b.plant_state[i]
+    x0, x1, x2, x3, x4, x5 = plant_start(pl, ps)
     # Scratch arrays owned here and indexed in this loop only (no call takes them but next_normal, which is not
     # inlined): no reference counting per step, so no need to borrow them.
     ring = np.zeros(delay + 1)
@@ -223,7 +226,7 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     term = COMPLETED
     k = 0
     while k < n:
-        y_true = force(pl, x0, x1, x2, x3)
+        y_true = plant_force(pl, ps, x0, x1, x2, x3, x4, x5)
         if not math.isfinite(y_true):
             term = DIVERGED
             break
@@ -260,6 +263,9 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
                 trace[k, 7 + j] = eo.workpiece[j]
             for j in range(8):
                 trace[k, 10 + j] = eo.theta[j]
+            trace[k, 18] = plant_current(pl, ps)
+            trace[k, 19] = plant_encoder(pl, ps)
+            trace[k, 20] = math.nan
         if not math.isfinite(u_raw):
             term = DIVERGED
             break
@@ -278,7 +284,7 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
         if k >= k_m0:
             y_win[k - k_m0] = y_true
             u_win[k - k_m0] = u
-        x0, x1, x2, x3 = zoh_step(pl, x0, x1, x2, x3, u)
+        x0, x1, x2, x3, x4, x5 = plant_step(pl, ps, x0, x1, x2, x3, x4, x5, u)
         k += 1
     if record:
         for kk in range(k, n):
@@ -311,7 +317,7 @@ def run_batch(b: Any, out: Any) -> None:
     """Simulate every case of the :class:`Batch` ``b`` on all cores, into the :class:`Outputs` ``out``."""
     trace, metrics, termination, steps = out.trace, out.metrics, out.termination, out.steps
     dummy = np.zeros((1, trace.shape[2]))
-    for i in numba.prange(b.plant.shape[0]):
+    for i in numba.prange(b.force_N.shape[0]):
         _one_case(b, i, trace, metrics, termination, steps, dummy)
 
 
@@ -322,7 +328,7 @@ def run_batch_serial(b: Any, out: Any) -> None:
     trace, metrics, termination, steps = out.trace, out.metrics, out.termination, out.steps
     dummy = np.zeros((1, trace.shape[2]))
     n_tr = trace.shape[0]
-    for i in range(b.plant.shape[0]):
+    for i in range(b.force_N.shape[0]):
         # _one_case written out: one compiled function fewer for a single simulation's cold start.
         tr = trace[i] if i < n_tr else dummy
         t, kk = run_case(b, i, i < n_tr, tr, metrics[i])

@@ -36,7 +36,8 @@ class SimulationResult:
     steps: int
     identified: dict[str, float | None]
     theta_hat: np.ndarray
-    k_force: int
+    k_force: int  # first sample of the force phase (grasp: the hand-over to force control)
+    grasp: dict[str, float] | None = None  # the grasp metrics (gripforce.sim.grasp_engine.GRASP_METRICS)
 
     def to_dataframe(self) -> Any:
         """The trace as a ``pandas.DataFrame`` indexed by time [s] (requires pandas)."""
@@ -50,6 +51,8 @@ class SimulationResult:
         out: dict[str, Any] = {"controller": self.scenario.controller, "estimator": self.scenario.estimator,
                                "termination": self.termination}
         out.update(self.metrics)
+        if self.grasp is not None:
+            out.update(self.grasp)
         out.update(self.identified)
         return out
 
@@ -110,6 +113,8 @@ class BatchResult:
     steps: np.ndarray
     estimates: np.ndarray  # (nc,) estimator output records at the end (gripforce.estimators.base.OUTPUT)
     traces: np.ndarray  # (n_trace, N, N_SIG)
+    grasp: np.ndarray | None = None  # (nc, N_GRASP) grasp metrics (gripforce.sim.grasp_engine.GRASP_METRICS)
+    phases: np.ndarray | None = None  # (nc,) the supervisors' final states (grasp only)
 
     def termination_names(self) -> list[str]:
         return [TERMINATIONS[int(t)] for t in self.termination]

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from gripforce.errors import ParameterError
+from gripforce.errors import ConfigError, ParameterError
 from gripforce.layout import new_record
 from gripforce.scenario.types import Scenario
-from gripforce.sim import board
+from gripforce.sim import board, grasp_board
 from gripforce.sim.case import pack_algorithms
+from gripforce.sim.supervisor import PHASES, pack_supervisor
 
 __all__ = ["Runner"]
 
@@ -22,6 +23,17 @@ def _observe(bp, bs, ep, es, eo, cp, cs, co, y: float, u: float) -> float:
 @numba.njit(cache=True)
 def _step(bp, bs, ep, es, eo, cp, cs, co, y: float, yd: float, yd_dot: float) -> float:
     return board.step(bp[0], bs[0], ep[0], es[0], eo[0], cp[0], cs[0], co[0], y, yd, yd_dot)
+
+
+@numba.njit(cache=True)
+def _grasp(bp, bs, gp, gs, ep, es, eo, cp, cs, co, y: float, count: int) -> float:
+    return grasp_board.grasp_step(bp[0], bs[0], gp[0], gs[0], ep[0], es[0], eo[0], cp[0], cs[0], co[0], y, count)
+
+
+def _count(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ParameterError("encoder_count", value, "an integer (the encoder count now)")
+    return int(value)
 
 
 def _real(name: str, value: object) -> float:
@@ -38,6 +50,10 @@ class Runner:
     with the simulator's samples reproduces its command sequence bit for bit. Arguments come force first, then
     voltage. A non-finite or implausible input (``|y|`` or ``|y_ref|`` above :attr:`y_bound_N`) is not applied:
     the last voltage is held and :attr:`status` shows ``FAULT_INPUT`` until :meth:`clear_faults`.
+
+    For a grasp scenario (``scenario.grasp``) the grasp supervisor runs inside: each sample is
+    ``step(y_measured_N, encoder_count=count)`` (no reference: the supervisor makes it), and :attr:`phase` says
+    where the grasp is.
     """
 
     FAULT_INPUT = board.FAULT_INPUT
@@ -51,6 +67,9 @@ class Runner:
         self.u_max_V = sim.u_max_V
         self.y_bound_N = board.PLAUSIBILITY_FACTOR * sim.force_limit_N
         self._bp = new_record(board.PARAMS, {"u_max": self.u_max_V, "y_bound": self.y_bound_N})
+        self.grasp = self.scenario.grasp is not None
+        if self.grasp:
+            self._gp, self._gs0 = pack_supervisor(self.scenario)
         self.reset()
 
     def reset(self) -> None:
@@ -59,6 +78,8 @@ class Runner:
         self._bs = new_record(board.STATE)
         self._es, self._eo = p.es.copy(), p.eo.copy()
         self._cs, self._co = p.cs.copy(), p.co.copy()
+        if self.grasp:
+            self._gs = self._gs0.copy()
 
     def freeze(self, frozen: bool = True) -> None:
         """Stop (or restart) adapting the estimates; the observer keeps running."""
@@ -73,16 +94,41 @@ class Runner:
 
         Returns the voltage applied (``u_V`` saturated, or the held one if the sample was rejected).
         """
+        if self.grasp:
+            raise ConfigError("a grasp scenario has no identification phase: call step(y, encoder_count=...)")
         p = self._packed
         return _observe(self._bp, self._bs, p.ep, self._es, self._eo, p.cp, self._cs, self._co,
                         _real("y_measured_N", y_measured_N), _real("u_V", u_V))
 
-    def step(self, y_measured_N: float, y_ref_N: float, y_ref_dot_N_per_s: float = 0.0) -> float:
-        """One closed-loop sample; returns the saturated voltage [V] to hold until the next sample."""
+    def step(self, y_measured_N: float, y_ref_N: float | None = None, y_ref_dot_N_per_s: float = 0.0, *,
+             encoder_count: int | None = None) -> float:
+        """One closed-loop sample; returns the saturated voltage [V] to hold until the next sample.
+
+        Reference protocol: the force and the reference [N] with its slope [N/s]. Grasp scenario: the force and
+        ``encoder_count``, the encoder count now (the supervisor makes the reference).
+        """
         p = self._packed
+        if self.grasp:
+            if y_ref_N is not None:
+                raise ConfigError("a grasp scenario makes its own reference: call step(y, encoder_count=...)")
+            if encoder_count is None:
+                raise ConfigError("a grasp scenario needs the encoder count: step(y, encoder_count=...)")
+            return _grasp(self._bp, self._bs, self._gp, self._gs, p.ep, self._es, self._eo, p.cp, self._cs,
+                          self._co, _real("y_measured_N", y_measured_N), _count(encoder_count))
+        if y_ref_N is None:
+            raise ConfigError("step(y, y_ref, ...) needs the force reference y_ref_N (reference protocol)")
+        if encoder_count is not None:
+            raise ConfigError("encoder_count is an input of grasp scenarios only (scenario.grasp)")
         return _step(self._bp, self._bs, p.ep, self._es, self._eo, p.cp, self._cs, self._co,
                      _real("y_measured_N", y_measured_N), _real("y_ref_N", y_ref_N),
                      _real("y_ref_dot_N_per_s", y_ref_dot_N_per_s))
+
+    @property
+    def phase(self) -> str:
+        """The grasp supervisor's phase (``approach``, ``brake``, ``squeeze``, ``hold``, ``release`` ...)."""
+        if not self.grasp:
+            raise ConfigError("phase: not a grasp scenario")
+        return PHASES[int(grasp_board.phase(self._gs[0]))]
 
     @property
     def status(self) -> int:

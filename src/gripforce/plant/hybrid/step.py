@@ -228,7 +228,7 @@ def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: flo
             return x[0], x[1], x[2], x[3], x4, x5
     elif q < 0:
         m = s.mode
-        proved, n0, n1, n2, n3, n4, n5 = fast_generic(p, s, m, x0, x1, x2, x3, x4, x5, u)
+        proved, n0, n1, n2, n3, n4, n5, g0, g1, g2 = fast_generic(p, s, m, x0, x1, x2, x3, x4, x5, u)
         if proved:
             x = s.x
             x[0] = n0
@@ -237,10 +237,9 @@ def step_cached(p: np.void, s: np.void, x0: float, x1: float, x2: float, x3: flo
             x[3] = n3
             x[4] = n4
             x[5] = n5
-            g0 = s.gn[0]
             s.gv[0] = g0
-            s.gv[1] = s.gn[1]
-            s.gv[2] = s.gn[2]
+            s.gv[1] = g1
+            s.gv[2] = g2
             s.F = g0 if (m & 1) == 1 and g0 > 0.0 else 0.0
             s.u = u
             s.du_max = max(s.du_max, abs(u - s.u_ref))
