@@ -11,7 +11,10 @@ gripforce relies on:
 - the real-time runner, driven with the simulator's own samples, gives the simulator's commands bit for bit, on a
   ramp and a trapezoid reference, with sensor noise and with the estimator adapting in closed loop;
 - the generated C, driven the same way, gives the same commands and ends in the same state, bit for bit (needs
-  gcc; ``c=False`` skips it).
+  gcc; ``c=False`` skips it);
+- the same for the grasp protocol (issue #13): the grasp supervisor with the algorithm inside, on the hybrid
+  plant with armature inductance, a current limit, an encoder and sensor noise, replayed from the simulator's
+  measured force and encoder counts through the Runner and the generated C.
 
 Each check raises :class:`ConformanceError` saying what failed; the functions return a short report.
 """
@@ -171,6 +174,48 @@ def _check_loops(name: str, controller: str, estimator: str | None, c: bool, wor
     return notes
 
 
+def _grasp_scenario(controller: str, estimator: str | None) -> Any:
+    from gripforce.params import HARD, Gripper
+    from gripforce.simulate import Grasp, Scenario, Sensor
+
+    return Scenario(controller=controller, estimator=estimator, workpiece=HARD,
+                    gripper=Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048),
+                    sensor=Sensor(noise_std_N=0.01, seed=5),
+                    grasp=Grasp(gap_m=0.002, approach_speed_m_per_s=0.1, hold_s=0.1, release_speed_m_per_s=0.1,
+                                duration_s=0.4))
+
+
+def _check_grasp(name: str, controller: str, estimator: str | None, c: bool, workdir: Path | None) -> list[str]:
+    """Runner and C replay the simulator's grasp (force and encoder samples) with the same commands, bit for bit."""
+    from gripforce.simulate import Runner, simulate
+
+    sc = _grasp_scenario(controller, estimator)
+    res = simulate(scenario=sc)
+    n = res.steps
+    y, cnt, u_sim = res.signals["y_meas_N"], res.signals["encoder_count"], res.signals["u_V"]
+    run = Runner(sc)
+    u_run = np.array([run.step(y[k], encoder_count=int(cnt[k])) for k in range(n)])
+    if not np.array_equal(u_run, u_sim[:n]):
+        k = int(np.argmax(u_run != u_sim[:n]))
+        raise _fail(name, f"the Runner's grasp command differs from the simulator's at sample {k}")
+    notes = [f"grasp: runner = simulator ({n} samples, final phase {run.phase})"]
+    if c:
+        from gripforce.codegen.loader import build_controller
+
+        with tempfile.TemporaryDirectory(dir=workdir) as d:
+            gen = build_controller(sc, d)
+            u_c = np.array([gen.step(y[k], encoder_count=int(cnt[k])) for k in range(n)])
+            if not np.array_equal(u_c, u_sim[:n]):
+                k = int(np.argmax(u_c != u_sim[:n]))
+                raise _fail(name, f"the generated C's grasp command differs from the simulator's at sample {k}")
+            for member, rec in (("grasp", run._gs), ("est", run._es), ("estimate", run._eo), ("ctrl", run._cs),
+                                ("control", run._co)):
+                if gen.part(member).tobytes() != rec.tobytes():
+                    raise _fail(name, f"the generated C's grasp {member} state differs from the Runner's")
+        notes.append("grasp: C = simulator")
+    return notes
+
+
 def check_controller(name: str, *, c: bool = True, workdir: str | Path | None = None) -> list[str]:
     """Check registered controller ``name`` (see the module docstring); returns what was checked."""
     from gripforce.estimators import build_estimator
@@ -186,7 +231,8 @@ def check_controller(name: str, *, c: bool = True, workdir: str | Path | None = 
     _check_pack(spec, (cp, cs, co), (spec.params, spec.state, OUTPUT))
     _check_no_allocation(name, _controller_probe, cp, cs.copy(), co.copy(), est.output0.copy(), 1.0, 10.0, 0.0)
     wd = Path(workdir) if workdir is not None else None
-    return ["config validated", "pack", "no allocation", *_check_loops(name, name, None, c, wd)]
+    return ["config validated", "pack", "no allocation", *_check_loops(name, name, None, c, wd),
+            *_check_grasp(name, name, None, c, wd)]
 
 
 def check_estimator(name: str, *, c: bool = True, workdir: str | Path | None = None) -> list[str]:
@@ -214,4 +260,4 @@ def check_estimator(name: str, *, c: bool = True, workdir: str | Path | None = N
     controller = RECOMMENDED if name != "none" else "sta"
     wd = Path(workdir) if workdir is not None else None
     return ["config validated", "pack", "no allocation", "deterministic", "reset",
-            *_check_loops(name, controller, name, c, wd)]
+            *_check_loops(name, controller, name, c, wd), *_check_grasp(name, controller, name, c, wd)]

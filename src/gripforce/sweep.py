@@ -70,7 +70,7 @@ __all__ = [
 
 DEFAULT_CHUNK_SIZE = 256
 UNCERTAIN_GRIPPER_FIELDS = ("k_s", "b_s", "m_r", "b_r", "J_m", "R_a", "k_t")
-_SECTIONS = ("gripper", "model_gripper", "workpiece", "sensor", "simulation", "protocol")
+_SECTIONS = ("gripper", "model_gripper", "workpiece", "sensor", "simulation", "protocol", "grasp")
 _GROUP_SECTIONS = ("protocol", "simulation")  # a batch shares these: their axes split chunks
 #: The metrics the summary and the heatmaps show, with their short aliases.
 KEY_METRICS = {
@@ -80,6 +80,8 @@ KEY_METRICS = {
     "u_hf": "u_hf_rms_V",
     "ident": "ident_err_pct",
 }
+GRASP_SUMMARY = ("impact_peak_N", "grasp_time_s", "contact_losses", "false_contacts", "peak_current_A")
+"""The grasp metrics a grasp sweep's summary shows too (worst = largest)."""
 _ALIASES = {**KEY_METRICS, "sse": "steady_state_error_N", "rise": "rise_time_s", "tv": "u_tv_V_per_s",
             "reversals": "u_reversals_per_s", "u_max": "u_max_abs_V"}
 _EST_COLUMNS = ("m_w_hat", "b_w_hat", "k_w_hat", *(f"theta_hat_{i}" for i in range(8)))
@@ -162,7 +164,7 @@ class Axis:
 
     @property
     def is_group(self) -> bool:
-        return self.section in _GROUP_SECTIONS
+        return self.section in _GROUP_SECTIONS or self.path == "grasp.duration_s"  # a grasp batch shares its length
 
     def applies_to(self, controller: str, estimator: str) -> bool:
         parts = self.path.split(".")
@@ -191,7 +193,7 @@ def _check_axis_path(path: str) -> dataclasses.Field:
         from gripforce import simulate as sim
 
         cls = {"gripper": Gripper, "model_gripper": Gripper, "workpiece": Workpiece, "sensor": sim.Sensor,
-               "simulation": sim.SimulationConfig, "protocol": sim.Protocol}[sec]
+               "simulation": sim.SimulationConfig, "protocol": sim.Protocol, "grasp": sim.Grasp}[sec]
         fields = {f.name: f for f in dataclasses.fields(cls)}
         if parts[1] not in fields:
             raise ConfigError(f"sweep axis {path!r}: unknown field {parts[1]!r}; valid: {', '.join(fields)}")
@@ -255,6 +257,9 @@ def _apply(sc: Any, values: Mapping[str, Any]) -> Any:
         obj = getattr(sc, sec)
         if sec == "model_gripper" and obj is None:
             obj = sc.gripper
+        if sec == "grasp" and obj is None:
+            raise ConfigError(f"sweep axis grasp.{next(iter(kv))}: the base scenario has no [grasp] section "
+                              "(use --protocol grasp or a scenario file with [grasp])")
         ch[sec] = dataclasses.replace(obj, **kv)
     if cfg:
         ch["controller_config"] = dataclasses.replace(sc.controller_config, **cfg)
@@ -592,6 +597,10 @@ def _schema(spec: SweepSpec) -> Any:
     cols += [(a.path, pa.string() if a.is_text else pa.int64() if a.is_int else pa.float64())
              for a in spec.extra_columns()]
     cols += [(m, pa.float64()) for m in METRIC_NAMES]
+    if spec.base.grasp is not None:
+        from gripforce.sim.grasp_engine import GRASP_METRICS
+
+        cols += [(m, pa.float64()) for m in GRASP_METRICS]
     cols += [(c, pa.float64()) for c in _EST_COLUMNS]
     cols += [("k_w_err_pct", pa.float64()), ("b_w_err_pct", pa.float64()), ("ident_err_pct", pa.float64()),
              ("termination", pa.string()), ("steps", pa.int64())]
@@ -663,6 +672,11 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
             cols[a.path] = [None] * n if a.is_text or a.is_int else np.full(n, np.nan)
     for k, m in enumerate(METRIC_NAMES):
         cols[m] = res.metrics[:, k]
+    if res.grasp is not None:
+        from gripforce.sim.grasp_engine import GRASP_METRICS
+
+        for k, m in enumerate(GRASP_METRICS):
+            cols[m] = res.grasp[:, k]
     for k, c in enumerate(_EST_COLUMNS):
         cols[c] = e[:, k]
     cols["k_w_err_pct"] = k_err
@@ -949,7 +963,8 @@ def summarize(df: Any, thresholds: Mapping[str, float]) -> dict[str, Any]:
         entry: dict[str, Any] = {"cases": len(d), "completed": int(done.sum()),
                                  "terminations": {str(k): int(v) for k, v in d["termination"].value_counts().items()},
                                  "metrics": {}, "checks": []}
-        for name in dict.fromkeys((*KEY_METRICS.values(), "steady_state_error_N", *thr)):
+        grasp = [m for m in GRASP_SUMMARY if m in d.columns]
+        for name in dict.fromkeys((*KEY_METRICS.values(), "steady_state_error_N", *grasp, *thr)):
             v = d.loc[done, name].abs() if name == "steady_state_error_N" else d.loc[done, name]
             v = v.dropna()
             if v.empty:

@@ -6,6 +6,7 @@ import argparse
 from typing import Any
 
 from gripforce.cli.common import add_scenario_flags, scenario_from_args
+from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
 from gripforce.errors import UsageError
 from gripforce.scenario import check_writable_dir
 
@@ -15,7 +16,7 @@ __all__ = ["register"]
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from gripforce import codegen
 
-    sc = scenario_from_args(args)
+    sc, _ = apply_grasp_flags(args, scenario_from_args(args))
     codegen.check_supported(sc)
     precision = "float" if args.float else "double"
     files = codegen.generate(sc, prefix=args.prefix, precision=precision)
@@ -37,6 +38,7 @@ def register(sub: Any) -> None:
                        description="Generate gripforce_ctrl.h, gripforce_ctrl.c and example_main.c for any "
                                    "registered controller and estimator.")
     add_scenario_flags(p)
+    add_grasp_flags(p)
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
     p.add_argument("--float", action="store_true", help="single-precision arithmetic (small MCUs)")
     p.add_argument("--prefix", default="gf_", metavar="PREFIX",

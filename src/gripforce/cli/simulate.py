@@ -8,6 +8,7 @@ from typing import Any
 
 from gripforce.cli.common import add_scenario_flags, check_plot_path, print_json, scenario_from_args
 from gripforce.cli.common import float_arg as _float
+from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
 from gripforce.errors import UsageError
 from gripforce.scenario import check_writable_dir
 
@@ -29,7 +30,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.keep_adapting:
         changes["adapt_during_force"] = True
     check_plot_path(args.plot)
-    sc = scenario_from_args(args, **changes)
+    sc, _ = apply_grasp_flags(args, scenario_from_args(args, **changes))
     out_dir = check_writable_dir(args.out) if args.out else None
     res = simulate(scenario=sc)
     if out_dir is not None:
@@ -42,8 +43,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return 0
     print(f"gripforce simulate: {sc.controller} with estimator {sc.estimator}, k_w = {sc.workpiece.k_w:g} N/m, "
           f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s")
+    if sc.grasp is not None:
+        print(f"  grasp: gap {sc.grasp.gap_m:g} m, approach at {sc.grasp.approach_speed_m_per_s:g} m/s, "
+              f"L_a = {sc.gripper.L_a:g} H, i_max = {sc.gripper.i_max:g} A")
     print(f"  termination            {res.termination}")
-    for key, val in res.metrics.items():
+    for key, val in {**res.metrics, **(res.grasp or {})}.items():
         print(f"  {key:22s} {val:.6g}")
     for key in ("k_w", "b_w", "m_w"):
         if res.identified[key] is not None:
@@ -75,6 +79,7 @@ def register(sub: Any) -> None:
     p.add_argument("--force-phase-s", type=_float, metavar="S", help="closed-loop force phase [s]")
     p.add_argument("--keep-adapting", action="store_true",
                    help="keep the estimator adapting in the force phase (default: estimates frozen)")
+    add_grasp_flags(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write trace (CSV, Parquet), metrics.json and scenario.toml")
     p.add_argument("--plot", metavar="FILE", help="plot force and input to this file (.png at 300 dpi, .svg, .pdf)")

@@ -16,6 +16,7 @@ from typing import Any
 
 from gripforce.cli.common import float_arg as _float
 from gripforce.cli.common import print_json, scenario_from_args
+from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
 from gripforce.errors import UsageError
 
 __all__ = ["register"]
@@ -59,8 +60,8 @@ def build_spec(args: argparse.Namespace) -> Any:
     kw: dict[str, Any] = load_sweep_config(args.sweep_config) if args.sweep_config else {}
     ns = argparse.Namespace(config=args.config, m_w=args.m_w, k_w=None, b_w=None, controller=None,
                             estimator=None, ts=args.ts, noise_std=args.noise_std, seed=args.seed)
-    base = scenario_from_args(ns)
-    axes = list(kw.get("axes", ()))
+    base, grasp_axes = apply_grasp_flags(args, scenario_from_args(ns), ranges=True)
+    axes = [a for a in kw.get("axes", ()) if a.path not in {g.path for g in grasp_axes}] + grasp_axes
     mc = args.monte_carlo if args.monte_carlo is not None else kw.get("monte_carlo", 0)
     if mc < 0:
         raise UsageError(f"--monte-carlo must be >= 0, got {mc}")
@@ -199,6 +200,7 @@ def register(sub: Any) -> None:
     g.add_argument("--estimator", metavar="NAME", help="estimator for every controller: none, paper, rls, physical")
     g.add_argument("--ts", type=_float, metavar="TS", help="sample period Ts [s]")
     g.add_argument("--noise-std", type=_float, metavar="N", help="sensor noise standard deviation [N]")
+    add_grasp_flags(p, ranges=True)
     g = p.add_argument_group("execution")
     g.add_argument("--out", required=True, metavar="DIR", help="output directory")
     g.add_argument("--resume", action="store_true", help="keep the chunks already in --out (same sweep only)")

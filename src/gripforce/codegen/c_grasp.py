@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from gripforce.codegen.c_text import Info, _comment, initializer
+from gripforce.sim import supervisor
 
 __all__ = ["STATE", "example", "header", "source"]
 
@@ -25,7 +26,7 @@ STATE = (("board", "bs", "latched faults, frozen flag, the held voltage"),
          ("ctrl", "cs", "controller state"),
          ("control", "co", "the controller's published output (sliding variable, equivalent control)"))
 
-PHASES = ("APPROACH", "BRAKE", "SQUEEZE", "HOLD", "RELEASE", "STOPPED", "NO_CONTACT")
+PHASES = tuple(name.upper() for name in supervisor.PHASES)
 
 
 def header(info: Info, tr: Any, structs: dict[str, str]) -> str:

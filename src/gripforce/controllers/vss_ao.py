@@ -32,6 +32,9 @@ class VSSAOConfig(ControllerConfig):
 
     section: ClassVar[str] = "controller.vss-ao"
     uses_estimator: ClassVar[bool] = True
+    # The grasp protocol gives it the paper's identification phase at the contact (issue #13, docs/grasp.md):
+    # its equivalent control inverts the estimated plant, which is unknown until then.
+    grasp_identification: ClassVar[bool] = True
 
     c: float = param(20.0, "1/s", doc="sliding-surface gain")
     psi1: float = param(0.002, "V/N", lo_open=False, doc="switching gain on |y|")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from gripforce.errors import ParameterError
-from gripforce.params import Params, choice, flag, integer, param
+from gripforce.params import Params, choice, integer, param
 
 __all__ = ["HANDOVERS", "Grasp"]
 
@@ -46,7 +46,19 @@ class Grasp(Params):
                                 doc="the force reference rises from the force at hand-over to force_N in this time "
                                     "(0: a step)")
     hold_s: float = param(0.3, "s", lo_open=False, doc="hold at force_N before the release")
-    adapt: bool = flag(True, "the estimator adapts from the contact to the release (else it only filters)")
+    identification: str = choice("auto", ("auto", "on", "off"),
+                                 "an open-loop identification phase at the contact (the reference multisine) before "
+                                 "force control; auto: for the controllers that need identified parameters (vss-ao)")
+    identify_s: float = param(0.3, "s", doc="duration of that identification phase")
+    identify_offset_V: float = param(0.5, "V", lo=-24.0, doc="mean of its input (spec §6: 0.5 V)")
+    identify_amplitude_V: float = param(0.12, "V", lo_open=False, hi=24.0, doc="its amplitude per sine (0.12 V)")
+    adapt_delay_s: float = param(0.1, "s", lo_open=False,
+                                 doc="the estimator filters from the contact on but adapts only after this delay: "
+                                     "the initial-condition transient of its filters, started on a moving plant, "
+                                     "carries no information about the workpiece")
+    adapt: str = choice("auto", ("auto", "on", "off"),
+                        "the estimator adapts during force control; auto: on, off after an identification phase "
+                        "(the paper's protocol freezes the estimates)")
     release_speed_m_per_s: float = param(0.05, "m/s", hi=1.0, hi_open=False, doc="opening speed of the release")
     release_threshold_N: float = param(0.05, "N",
                                        doc="contact lost when the measured force stays below this for "

@@ -123,10 +123,11 @@ def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None 
     k_force = int(round(sc.protocol.identification_s / Ts))
     if batch.grasp is not None:
         from gripforce.sim.grasp_engine import GRASP_METRICS
+        from gripforce.sim.supervisor import SQUEEZE
 
         grasp = {name: float(v) for name, v in zip(GRASP_METRICS, batch.grasp[0], strict=True)}
         ph = signals["phase"]
-        k_force = int(np.argmax(ph >= 2)) if np.any(ph >= 2) else n  # the hand-over: squeeze or later
+        k_force = int(np.argmax(ph >= SQUEEZE)) if np.any(ph >= SQUEEZE) else n  # the hand-over: squeeze or later
     return SimulationResult(scenario=sc, time_s=np.arange(n) * Ts, signals=signals, metrics=metrics,
                             termination=engine.TERMINATIONS[int(batch.termination[0])], steps=int(batch.steps[0]),
                             identified=identified, theta_hat=batch.estimates["theta"][0].copy(),

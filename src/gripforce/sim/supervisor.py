@@ -15,6 +15,10 @@ Phases (:data:`PHASES`, traced as the signal ``phase``):
 ``brake`` (with ``handover = "brake"``)
     From the contact on: ``u = -k_b v_hat + y / K_u`` (brake the finger, and hold the force reached) until
     ``v_hat <= 0`` or ``brake_max_s``. The estimator runs from the contact sample on.
+``identify`` (with ``identification`` on: the controllers that need identified parameters, vss-ao)
+    The reference protocol's identification input (spec §6: a multisine around an offset) in open loop for
+    ``identify_s``, the estimator adapting: the paper's identification phase, started at the contact. The
+    estimates then freeze for the force phase (as in the paper) unless ``adapt = "on"``.
 ``squeeze``, ``hold``
     Force control: the registered controller on the reference that rises from the force at hand-over to
     ``force_N`` over ``force_ramp_s`` (``squeeze``), then stays there for ``hold_s`` (``hold``). The controller's
@@ -39,22 +43,25 @@ import math
 import numba
 import numpy as np
 
+from gripforce import registry
 from gripforce.layout import new_record, record
 from gripforce.plant import zoh
 from gripforce.registry import controller_step, estimator_input, estimator_update
 from gripforce.scenario.types import Scenario
+from gripforce.sim.protocol import multisine_at
 
-__all__ = ["APPROACH", "BRAKE", "HOLD", "NO_CONTACT", "PARAMS", "PHASES", "RELEASE", "SQUEEZE", "STATE", "STOPPED",
-           "grasp_sample", "pack_supervisor"]
+__all__ = ["APPROACH", "BRAKE", "HOLD", "IDENTIFY", "NO_CONTACT", "PARAMS", "PHASES", "RELEASE", "SQUEEZE", "STATE",
+           "STOPPED", "grasp_sample", "pack_supervisor"]
 
 APPROACH = 0
 BRAKE = 1
-SQUEEZE = 2
-HOLD = 3
-RELEASE = 4
-STOPPED = 5
-NO_CONTACT = 6
-PHASES = ("approach", "brake", "squeeze", "hold", "release", "stopped", "no_contact")
+IDENTIFY = 2
+SQUEEZE = 3
+HOLD = 4
+RELEASE = 5
+STOPPED = 6
+NO_CONTACT = 7
+PHASES = ("approach", "brake", "identify", "squeeze", "hold", "release", "stopped", "no_contact")
 
 PARAMS = record(
     "supervisor:grasp",
@@ -72,7 +79,10 @@ PARAMS = record(
     ("bump_decay", 1),  # per-sample decay of the transfer term (0: none)
     ("n_ramp", 1),  # samples of the force reference's rise
     ("n_hold", 1),  # samples of the hold
-    ("adapt", 1),  # 1: the estimator adapts from the contact to the release
+    ("adapt", 1),  # 1: the estimator adapts during force control
+    ("n_id", 1),  # samples of the identification phase at contact (0: none)
+    ("n_settle", 1),  # samples after the contact before the estimator adapts (its filters run from the contact)
+    ("id_off", 1), ("id_amp", 1),  # its multisine: offset and amplitude per sine [V]
     ("v_r", 1),  # release speed [m/s]
     ("ku", 1),  # K_u of the model gripper [N/V]
     ("uff", 1),  # B / K_u [V*s/m]: the voltage that holds a speed in free motion
@@ -122,7 +132,10 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
     The estimator adapts from the contact to the release if ``grasp.adapt`` and ``adapt`` (a board's freeze).
     ``gs.phase``, ``gs.yd`` and ``gs.yd_dot`` are the phase and the force reference of this sample.
     """
-    learn = gp.adapt != 0.0 and adapt
+    # The estimator's filters start at the contact from zero while the plant is moving: their initial-condition
+    # transient is no information about the workpiece, so adaptation waits n_settle samples (filtering goes on).
+    settled = gs.k_contact >= 0.0 and gs.k - gs.k_contact >= gp.n_settle
+    learn = gp.adapt != 0.0 and adapt and settled
     # The observer's correction with the encoder position measured now (no encoder: prediction only).
     if gp.m_count > 0.0:
         err = count * gp.m_count - gs.xh
@@ -143,7 +156,7 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
             if gp.brake != 0.0:
                 _enter(gs, BRAKE)
             else:
-                _enter(gs, SQUEEZE)
+                _enter(gs, IDENTIFY if gp.n_id > 0.0 else SQUEEZE)
             phase = int(gs.phase)
         elif gs.xh > gp.x_max:
             gs.x_ref = gs.xh
@@ -152,14 +165,24 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
         else:
             u_raw = _servo(gp, gs, gp.v_a)
     if phase == BRAKE:
-        estimator_update(ep, es, eo, y, learn)
+        estimator_update(ep, es, eo, y, (learn or gp.n_id > 0.0) and adapt and settled)
         ran = True
         if gs.vh <= 0.0 or gs.k_phase >= gp.n_brake:
+            gs.y_start = y
+            _enter(gs, IDENTIFY if gp.n_id > 0.0 else SQUEEZE)
+            phase = int(gs.phase)
+        else:
+            u_raw = -gp.kb * gs.vh + y / gp.ku
+    if phase == IDENTIFY:
+        if not ran:
+            estimator_update(ep, es, eo, y, adapt and settled)
+            ran = True
+        if gs.k_phase >= gp.n_id:
             gs.y_start = y
             _enter(gs, SQUEEZE)
             phase = SQUEEZE
         else:
-            u_raw = -gp.kb * gs.vh + y / gp.ku
+            u_raw = multisine_at(gs.k_phase * gp.ts, gp.id_off, gp.id_amp)
     if phase == SQUEEZE or phase == HOLD:
         if not ran:
             estimator_update(ep, es, eo, y, learn)
@@ -242,14 +265,20 @@ def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     kp = M * w * w / K_u
     kd = max(0.0, (2.0 * M * w - B) / K_u)
     m_count = 2.0 * math.pi * m.r / (m.n * m.counts_per_rev) if m.counts_per_rev > 0 else 0.0
+    identify = g.identification == "on" or (
+        g.identification == "auto" and getattr(registry.get("controller", sc.controller).config,
+                                               "grasp_identification", False))
+    n_id = float(round(g.identify_s / Ts)) if identify else 0.0
+    adapt = g.adapt == "on" or (g.adapt == "auto" and n_id == 0.0)
     vals = {
         "ts": Ts, "force": sc.protocol.force_N, "v_a": g.approach_speed_m_per_s, "x_max": g.max_travel_m,
         "m_count": m_count, "thr_on": g.contact_threshold_N, "thr_off": g.release_threshold_N,
         "n_on": float(g.contact_samples), "brake": 1.0 if g.handover == "brake" else 0.0,
         "kb": g.brake_gain_V_s_per_m, "n_brake": float(round(g.brake_max_s / Ts)),
-        "bump_decay": math.exp(-Ts / g.bumpless_tau_s) if g.bumpless_tau_s > 0.0 else 0.0,
+        "bump_decay": math.exp(-Ts / g.bumpless_tau_s) if g.bumpless_tau_s > 0.0 else 0.0,  # 0: no transfer
         "n_ramp": float(round(g.force_ramp_s / Ts)), "n_hold": float(round(g.hold_s / Ts)),
-        "adapt": 1.0 if g.adapt else 0.0, "v_r": g.release_speed_m_per_s, "ku": K_u, "uff": B / K_u,
+        "adapt": 1.0 if adapt else 0.0, "n_id": n_id, "n_settle": float(round(g.adapt_delay_s / Ts)),
+        "id_off": g.identify_offset_V, "id_amp": g.identify_amplitude_V, "v_r": g.release_speed_m_per_s, "ku": K_u, "uff": B / K_u,
         "kp": kp, "kd": kd, "phi": phi, "gu": gam[:, 0], "gf": gam[:, 1], "lx": np.array([l1, l2]),
     }
     return new_record(PARAMS, vals), new_record(STATE, {"k_contact": -1.0, "k_release": -1.0})
