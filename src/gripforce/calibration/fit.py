@@ -23,6 +23,7 @@ from gripforce.calibration.problem import LUMPED, MIN_CALIBRATION_SAMPLES, Calib
 from gripforce.calibration.result import CalibrationResult
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.logs import Log
+from gripforce.safeio import oserror_text
 
 __all__ = ["LUMPED", "MIN_CALIBRATION_SAMPLES", "CalibrationProblem", "CalibrationResult", "calibrate",
            "write_gripper_toml"]
@@ -177,5 +178,5 @@ def write_gripper_toml(result: CalibrationResult, path: str | Path) -> Path:
     try:
         p.write_text(result.to_toml(), encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(f"cannot write {str(p)!r}: {exc.strerror or exc}") from None
+        raise ConfigError(f"cannot write {str(p)!r}: {oserror_text(exc)}") from None
     return p

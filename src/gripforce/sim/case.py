@@ -46,8 +46,17 @@ def pack_algorithms(sc: Scenario) -> Packed:
 
 
 def _stack(records: Sequence[np.ndarray]) -> np.ndarray:
-    # A recarray, so that plain Python (NUMBA_DISABLE_JIT=1) reaches the fields by attribute like numba.
-    return (np.concatenate(records) if len(records) > 1 else records[0].copy()).view(np.recarray)
+    """One record array from one-element records of one layout (joined as bytes: np.concatenate promotes the
+    structured dtype field by field, 150 us a case). A recarray, so that plain Python (NUMBA_DISABLE_JIT=1)
+    reaches the fields by attribute like numba."""
+    dtype = records[0].dtype
+    data = b"".join(r.tobytes() for r in records)
+    return np.frombuffer(data, dtype=dtype).copy().view(np.recarray)
+
+
+def _timing(protocol: Any) -> tuple[Any, ...]:
+    # Everything of a protocol but its force level: what the cases of a batch share.
+    return tuple(getattr(protocol, f.name) for f in dataclasses.fields(protocol) if f.name != "force_N")
 
 
 def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index: np.ndarray | None = None,
@@ -62,12 +71,12 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
     first = scenarios[0]
     Ts = first.sample_period_s
     nc = len(scenarios)
-    shared = dataclasses.replace(first.protocol, force_N=1.0)
+    shared = _timing(first.protocol)
     packed: list[Packed] = []
     cache: dict[Any, Packed] = {}
     for sc in scenarios:
-        if (sc.controller, sc.estimator, sc.sample_period_s, dataclasses.replace(sc.protocol, force_N=1.0),
-                sc.simulation.plant) != (first.controller, first.estimator, Ts, shared, first.simulation.plant):
+        if (sc.controller, sc.estimator, sc.sample_period_s, _timing(sc.protocol), sc.simulation.plant) != (
+                first.controller, first.estimator, Ts, shared, first.simulation.plant):
             raise ConfigError("a batch shares its controller, estimator, sample period, plant model and protocol "
                               "timing")
         # Cases with the same model gripper and configurations share their records (copied below).
@@ -75,9 +84,14 @@ def pack_batch(scenarios: Sequence[Scenario], pa: ProtocolArrays, *, case_index:
         if key not in cache:
             cache[key] = pack_algorithms(sc)
         packed.append(cache[key])
-    idx = np.arange(nc, dtype=np.int64) if case_index is None else np.asarray(case_index, dtype=np.int64)
-    if idx.shape != (nc,):
-        raise ConfigError(f"case_index needs {nc} entries, got shape {idx.shape}")
+    if case_index is None:
+        idx = np.arange(nc, dtype=np.int64)
+    else:
+        raw = np.asarray(case_index)
+        # Not coerced: float or boolean indices (or negative ones) would silently pick other noise streams.
+        if raw.dtype.kind not in "iu" or raw.shape != (nc,) or (raw.size and int(raw.min()) < 0):
+            raise ConfigError(f"case_index needs {nc} non-negative integers, got {raw.dtype} of shape {raw.shape}")
+        idx = raw.astype(np.int64)
     eo = _stack([p.eo for p in packed])
     assert eo.dtype == EST_OUTPUT
     plant, plant_state = pack_plants(list(scenarios))

@@ -278,7 +278,8 @@ def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
         "bump_decay": math.exp(-Ts / g.bumpless_tau_s) if g.bumpless_tau_s > 0.0 else 0.0,  # 0: no transfer
         "n_ramp": float(round(g.force_ramp_s / Ts)), "n_hold": float(round(g.hold_s / Ts)),
         "adapt": 1.0 if adapt else 0.0, "n_id": n_id, "n_settle": float(round(g.adapt_delay_s / Ts)),
-        "id_off": g.identify_offset_V, "id_amp": g.identify_amplitude_V, "v_r": g.release_speed_m_per_s, "ku": K_u, "uff": B / K_u,
+        "id_off": g.identify_offset_V, "id_amp": g.identify_amplitude_V, "v_r": g.release_speed_m_per_s, "ku": K_u,
+        "uff": B / K_u,
         "kp": kp, "kd": kd, "phi": phi, "gu": gam[:, 0], "gf": gam[:, 1], "lx": np.array([l1, l2]),
     }
     return new_record(PARAMS, vals), new_record(STATE, {"k_contact": -1.0, "k_release": -1.0})
