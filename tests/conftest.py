@@ -205,3 +205,37 @@ try:
     settings.load_profile(_os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 except ImportError:  # pragma: no cover - hypothesis is in the test extra
     pass
+
+
+# Issue #13: the sensor force is never negative on any trace of the test suite. Every engine result on the hybrid
+# plant (the default) is checked where it is made, so the test that produced a negative force fails there. The
+# linear plant (simulation.plant = "linear", the paper's two-way spring) may pull and is not checked; MuJoCo
+# results (with the pad signals) are checked too.
+def _check_nonnegative_force(result) -> None:
+    sc = result.scenario
+    y = result.signals.get("y_true_N")
+    if sc is None or y is None or sc.simulation.plant != "hybrid":
+        return
+    y = np.asarray(y)
+    finite = y[np.isfinite(y)]
+    if finite.size and finite.min() < 0.0:
+        k = int(np.nanargmin(y))
+        raise AssertionError(f"negative sensor force {y[k]:.6g} N at sample {k} ({sc.controller}, hybrid plant)")
+
+
+def _install_force_check() -> None:
+    from gripforce.sim.results import SimulationResult
+
+    init = SimulationResult.__init__
+    if getattr(init, "_force_checked", False):
+        return
+
+    def checked_init(self, *args, **kwargs) -> None:
+        init(self, *args, **kwargs)
+        _check_nonnegative_force(self)
+
+    checked_init._force_checked = True  # type: ignore[attr-defined]
+    SimulationResult.__init__ = checked_init  # type: ignore[method-assign]
+
+
+_install_force_check()

@@ -9,7 +9,7 @@ from gripforce.controllers import names as controller_names
 from gripforce.errors import ConfigError
 from gripforce.metrics import METRIC_NAMES
 from gripforce.params import HARD, SOFT
-from gripforce.simulate import Scenario, SimulationResult, simulate
+from gripforce.simulate import Scenario, SimulationConfig, SimulationResult, simulate
 
 __all__ = ["reproduce"]
 
@@ -21,7 +21,9 @@ def run_all() -> dict[tuple[str, str], SimulationResult]:
     out = {}
     for ctrl in controller_names():
         for label, wp in WORKPIECES.items():
-            out[(ctrl, label)] = simulate(scenario=Scenario(controller=ctrl, workpiece=wp))
+            # The paper's model: the linear plant, always in contact (spec §2), the published table bit for bit.
+            out[(ctrl, label)] = simulate(scenario=Scenario(controller=ctrl, workpiece=wp,
+                                                            simulation=SimulationConfig(plant="linear")))
     return out
 
 

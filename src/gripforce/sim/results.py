@@ -21,8 +21,8 @@ OVERSHOOT_CONVENTION = ("overshoot_pct: python-control step_info on the step inc
                         "100 (max y - r) / (r - y0) with y0 the force at the start of the force phase; "
                         "overshoot_abs_pct: on the absolute level, 100 (max y - r) / r (the spec's expected values)")
 """How the two overshoots are measured; stated in every ``--json`` output and ``metrics.json``."""
-GRASP_OVERSHOOT_CONVENTION = ("grasp: overshoot_pct = overshoot_abs_pct = 100 max(0, impact_peak_N - r) / r, the largest "
-                              "true force from the touch to the release over the target force r")
+GRASP_OVERSHOOT_CONVENTION = ("grasp: overshoot_pct = overshoot_abs_pct = 100 max(0, impact_peak_N - r) / r, the "
+                              "largest true force from the touch to the release over the target force r")
 """The grasp protocol's overshoot (issue #13: over the target force)."""
 
 

@@ -29,6 +29,8 @@ Phases (:data:`PHASES`, traced as the signal ``phase``):
     stays below ``release_threshold_N`` for ``contact_samples`` samples.
 ``stopped``, ``no_contact``
     The servo holds the finger where the contact was lost (or where the approach gave up after ``max_travel_m``).
+    A workpiece that pushes again on the stopped finger (``contact_samples`` forces of at least the contact
+    threshold: a viscous one relaxing behind the opening finger) sends the supervisor back to ``release``.
 
 Contact detection: ``contact_samples`` consecutive measured forces of at least ``contact_threshold_N``. Under
 Gaussian noise of standard deviation sigma and no contact, a false detection at a given sample has probability
@@ -209,6 +211,17 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
             else:
                 gs.bump *= gp.bump_decay
             u_raw = u_c + gs.bump
+    if phase == STOPPED:
+        # A viscous workpiece follows the opening finger with almost no force (compressed by about b_w v_r / k_w)
+        # and then pushes on the stopped finger again: if it does, the release goes on.
+        if y >= gp.thr_on:
+            gs.n_seen += 1.0
+        else:
+            gs.n_seen = 0.0
+        if gs.n_seen >= gp.n_on:
+            gs.x_ref = gs.xh
+            _enter(gs, RELEASE)
+            phase = RELEASE
     if phase == RELEASE:
         gs.x_ref -= gp.v_r * gp.ts
         if y < gp.thr_off:

@@ -1,0 +1,88 @@
+"""Cost of the grasp (issue #13, item 5), measured in one run, printed as ratios and rates with the machine's load.
+
+1. The contact check when no event occurs: the reference protocol (g = 0, L_a = 0, no limit, no release) on the
+   hybrid plant record, which checks its guards every period, against the linear plant record, which has none,
+   on the same batch through the same compiled engine (serial kernel, thread CPU time, best of ``--repeat``,
+   interleaved). Target: at most 1.10.
+2. The grasp protocol's throughput: a batch of grasp cases (every case a different gap, approach speed and seed,
+   the realistic gripper with L_a, a current limit and an encoder, 0.01 N noise) through the parallel kernel
+   in-process, in case-steps per second of wall time, best of ``--repeat``. Target: >= 2.5e7 on 2 cores.
+
+The load average is printed before and after: on a shared machine the throughput scales with the cores we get.
+
+Usage: ``python benchmarks/bench_grasp.py [--cases N] [--repeat N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from gripforce.params import HARD, SOFT, Gripper
+from gripforce.simulate import Grasp, Protocol, Scenario, Sensor, SimulationConfig, simulate_batch
+
+
+def _best(fn, repeat: int, clock) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = clock()
+        fn()
+        best = min(best, clock() - t0)
+    return best
+
+
+def contact_check_ratio(cases: int, repeat: int) -> tuple[float, int]:
+    """Per-step time of the hybrid record over the linear record on the reference protocol (no event)."""
+    scs = [Scenario(controller="sta", workpiece=SOFT if i % 2 else HARD, protocol=Protocol(),
+                    sensor=Sensor(noise_std_N=0.01, seed=i)) for i in range(cases)]
+    lin = [sc.replace(simulation=SimulationConfig(plant="linear")) for sc in scs]
+    hyb = [sc.replace(simulation=SimulationConfig(plant="hybrid")) for sc in scs]
+    for batch in (lin, hyb):  # compile and warm up
+        simulate_batch(batch, parallel=False)
+    r_l = simulate_batch(lin, parallel=False)
+    r_h = simulate_batch(hyb, parallel=False)
+    assert np.array_equal(r_l.metrics, r_h.metrics, equal_nan=True), "g = 0: the two plants must agree bit for bit"
+    t_l = t_h = np.inf
+    for _ in range(repeat):  # interleaved, so that a change of load hits both
+        t_l = min(t_l, _best(lambda: simulate_batch(lin, parallel=False), 1, time.thread_time))
+        t_h = min(t_h, _best(lambda: simulate_batch(hyb, parallel=False), 1, time.thread_time))
+    return t_h / t_l, int(r_l.steps.sum())
+
+
+def grasp_rate(cases: int, repeat: int) -> tuple[float, int, float]:
+    """Case-steps per second of wall time of a grasp batch on the parallel kernel; and the steps per case."""
+    rng = np.random.default_rng(1)
+    g = Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048)
+    scs = [Scenario(controller="sta", workpiece=SOFT if i % 2 else HARD, gripper=g,
+                    sensor=Sensor(noise_std_N=0.01, seed=i),
+                    grasp=Grasp(gap_m=float(rng.uniform(0.0, 0.01)),
+                                approach_speed_m_per_s=float(rng.uniform(0.02, 0.2)), duration_s=1.0))
+           for i in range(cases)]
+    r = simulate_batch(scs)  # compile and warm up
+    done = int(r.steps.sum())
+    t = _best(lambda: simulate_batch(scs), repeat, time.perf_counter)
+    return done / t, done // cases, t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=256, help="cases per batch (default 256)")
+    ap.add_argument("--repeat", type=int, default=5, help="timed repetitions, best kept (default 5)")
+    a = ap.parse_args()
+    load0 = os.getloadavg()
+    ratio, steps = contact_check_ratio(max(2, a.cases // 8), a.repeat)
+    rate, per_case, t = grasp_rate(a.cases, a.repeat)
+    load1 = os.getloadavg()
+    print(f"cores: {os.cpu_count()}, load average (1, 5, 15 min) before {load0[0]:.2f} {load0[1]:.2f} "
+          f"{load0[2]:.2f}, after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    print(f"1. contact check, no event: hybrid / linear plant record per step = {ratio:.3f} "
+          f"(target <= 1.10; {steps} case-steps a batch, thread CPU time)")
+    print(f"2. grasp batch: {a.cases} cases x {per_case} steps in {t:.3f} s wall: {rate:.3g} case-steps/s "
+          f"(target >= 2.5e7 on 2 cores)")
+
+
+if __name__ == "__main__":
+    main()
