@@ -139,8 +139,9 @@ def speed_figure(data: dict[str, dict[str, np.ndarray]], path: Path) -> None:
         a2.plot(v, np.where(np.isfinite(d["t_max"]), d["t_max"], np.nan), "o-", label=c)
     a1.axhline(10.2, color="k", ls="--", lw=0.8, label="target 10.2 N")
     a2.axhline(TARGET_T, color="k", ls="--", lw=0.8, label="target 0.35 s")
-    a1.set(xlabel="approach speed [m/s]", ylabel="worst impact peak [N]", xscale="log")
+    a1.set(xlabel="approach speed [m/s]", ylabel="worst impact peak [N]", xscale="log", yscale="log")
     a2.set(xlabel="approach speed [m/s]", ylabel="worst grasp time (2 % band of 10 N) [s]", xscale="log")
+    a2.set_title("not drawn: a controller whose worst case never settles in the band", fontsize=8)
     a1.legend(fontsize=7)
     fig.suptitle("Grasp from a 5 mm gap, Ts = 1e-4 s, L_a = 0.24 mH, i_max = 5 A, 0.01 N noise: worst case over "
                  "6 workpieces (soft, hard, box corners) x seeds, per controller", fontsize=9)

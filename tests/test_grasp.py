@@ -242,3 +242,33 @@ def test_the_suite_wide_force_check_fires_on_a_negative_force():
     lin = sc.replace(simulation=SimulationConfig(plant="linear"))  # the two-way spring may pull: not checked
     SimulationResult(scenario=lin, time_s=np.arange(3.0), signals={"y_true_N": np.array([0.0, -1e-3, 1.0])},
                      metrics={}, termination="completed", steps=3, identified={}, theta_hat=np.zeros(8), k_force=0)
+
+
+def test_cli_sweep_takes_the_grasp_flags_and_gap_and_speed_axes(tmp_path):
+    import pyarrow.parquet as pq
+
+    from _cli import run
+    from gripforce.cli import build_parser
+    from gripforce.cli.sweep import build_spec
+
+    args = build_parser().parse_args(["sweep", "--protocol", "grasp", "--gap", "0:0.01:3", "--approach-speed",
+                                      "0.05:0.2:2", "--inductance", "0.24e-3", "--current-limit", "5",
+                                      "--controller", "sta", "--out", str(tmp_path / "x")])
+    spec = build_spec(args)
+    axes = {a.path: a.values for a in spec.axes}
+    assert axes["grasp.gap_m"] == pytest.approx((0.0, 0.005, 0.01))
+    assert axes["grasp.approach_speed_m_per_s"] == pytest.approx((0.05, 0.2))
+    assert spec.base.gripper.L_a == 0.24e-3 and spec.base.gripper.i_max == 5.0
+    # a small grasp sweep through the CLI: the grasp metrics are columns of the results
+    out = tmp_path / "s"
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("[grasp]\nduration_s = 0.3\nhold_s = 0.05\n")
+    r = run(["sweep", "--config", str(cfg), "--gap", "0.002:0.005:2", "--controller", "sta", "--k-w", "5000",
+             "--b-w", "100", "--out", str(out)])
+    assert r.rc == 0 and r.escaped is None, r.err
+    df = pq.read_table(out / "results.parquet").to_pandas()
+    assert len(df) == 2 and sorted(df["grasp.gap_m"]) == pytest.approx([0.002, 0.005])
+    assert np.all(df["false_contacts"] == 0) and np.all(np.isfinite(df["impact_peak_N"]))
+    # contact time grows with the gap (same speed)
+    d = df.sort_values("grasp.gap_m")
+    assert d["contact_time_s"].iloc[1] > d["contact_time_s"].iloc[0]
