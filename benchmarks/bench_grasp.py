@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from gripforce.params import HARD, SOFT, Gripper
+from gripforce.sim.grasp_case import pack_grasp_batch
 from gripforce.simulate import Grasp, Protocol, Scenario, Sensor, SimulationConfig, simulate_batch
 
 
@@ -52,8 +53,9 @@ def contact_check_ratio(cases: int, repeat: int) -> tuple[float, int]:
     return t_h / t_l, int(r_l.steps.sum())
 
 
-def grasp_rate(cases: int, repeat: int) -> tuple[float, int, float]:
-    """Case-steps per second of wall time of a grasp batch on the parallel kernel; and the steps per case."""
+def grasp_rate(cases: int, repeat: int) -> tuple[float, int, float, float, float]:
+    """Case-steps per second of wall time of a grasp batch on the parallel kernel, the steps per case, the wall
+    time, case-steps per CPU-second, and the packing time (Python, included in the wall time)."""
     rng = np.random.default_rng(1)
     g = Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048)
     scs = [Scenario(controller="sta", workpiece=SOFT if i % 2 else HARD, gripper=g,
@@ -64,7 +66,11 @@ def grasp_rate(cases: int, repeat: int) -> tuple[float, int, float]:
     r = simulate_batch(scs)  # compile and warm up
     done = int(r.steps.sum())
     t = _best(lambda: simulate_batch(scs), repeat, time.perf_counter)
-    return done / t, done // cases, t
+    # CPU time of the whole process (all threads): on a loaded machine, case-steps per CPU-second times the
+    # cores is what the same batch would reach with the cores to itself (assuming the prange scales)
+    cpu = _best(lambda: simulate_batch(scs), repeat, time.process_time)
+    t_pack = _best(lambda: pack_grasp_batch(scs), repeat, time.perf_counter)
+    return done / t, done // cases, t, done / cpu, t_pack
 
 
 def main() -> None:
@@ -74,14 +80,16 @@ def main() -> None:
     a = ap.parse_args()
     load0 = os.getloadavg()
     ratio, steps = contact_check_ratio(max(2, a.cases // 8), a.repeat)
-    rate, per_case, t = grasp_rate(a.cases, a.repeat)
+    rate, per_case, t, per_cpu, t_pack = grasp_rate(a.cases, a.repeat)
     load1 = os.getloadavg()
     print(f"cores: {os.cpu_count()}, load average (1, 5, 15 min) before {load0[0]:.2f} {load0[1]:.2f} "
           f"{load0[2]:.2f}, after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     print(f"1. contact check, no event: hybrid / linear plant record per step = {ratio:.3f} "
           f"(target <= 1.10; {steps} case-steps a batch, thread CPU time)")
     print(f"2. grasp batch: {a.cases} cases x {per_case} steps in {t:.3f} s wall: {rate:.3g} case-steps/s "
-          f"(target >= 2.5e7 on 2 cores)")
+          f"(target >= 2.5e7 on 2 cores); {per_cpu:.3g} case-steps per CPU-second, so "
+          f"{per_cpu * (os.cpu_count() or 1):.3g} case-steps/s with all {os.cpu_count()} cores to itself; "
+          f"packing {t_pack:.3f} s of the wall time")
 
 
 if __name__ == "__main__":

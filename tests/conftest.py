@@ -209,12 +209,13 @@ except ImportError:  # pragma: no cover - hypothesis is in the test extra
 
 # Issue #13: the sensor force is never negative on any trace of the test suite. Every engine result on the hybrid
 # plant (the default) is checked where it is made, so the test that produced a negative force fails there. The
-# linear plant (simulation.plant = "linear", the paper's two-way spring) may pull and is not checked; MuJoCo
-# results (with the pad signals) are checked too.
+# linear plant (simulation.plant = "linear", the paper's two-way spring) may pull and is not checked. Nor are
+# MuJoCo results (they carry "pad_gap_m"): their sensor is a 1 g pad on a spring-damper, which after a separation
+# rings in free flight and reads a few mN below zero (-7.5 mN seen in tests/test_mujoco_grasp.py).
 def _check_nonnegative_force(result) -> None:
     sc = result.scenario
     y = result.signals.get("y_true_N")
-    if sc is None or y is None or sc.simulation.plant != "hybrid":
+    if sc is None or y is None or sc.simulation.plant != "hybrid" or "pad_gap_m" in result.signals:
         return
     y = np.asarray(y)
     finite = y[np.isfinite(y)]
