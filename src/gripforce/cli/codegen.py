@@ -6,6 +6,7 @@ import argparse
 from typing import Any
 
 from gripforce.cli.common import add_log_flags, add_scenario_flags, numeric_guard, print_json, scenario_from_args
+from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
 from gripforce.safeio import atomic_path, check_output_dir
 
 __all__ = ["register"]
@@ -13,7 +14,7 @@ __all__ = ["register"]
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, "--out")
-    sc = scenario_from_args(args)
+    sc, _ = apply_grasp_flags(args, scenario_from_args(args))
     from gripforce import codegen
 
     codegen.check_supported(sc)
@@ -42,6 +43,7 @@ def register(sub: Any) -> None:
                        description="Generate gripforce_ctrl.h, gripforce_ctrl.c and example_main.c for any "
                                    "registered controller and estimator.")
     add_scenario_flags(p)
+    add_grasp_flags(p)
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
     p.add_argument("--float", action="store_true", help="single-precision arithmetic (small MCUs)")
     p.add_argument("--prefix", default="gf_", metavar="PREFIX",

@@ -17,6 +17,7 @@ from gripforce.cli.common import (
     scenario_from_args,
 )
 from gripforce.cli.common import float_arg as _float
+from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
 from gripforce.errors import UsageError
 from gripforce.safeio import check_output_dir
 
@@ -38,7 +39,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.keep_adapting:
         changes["adapt_during_force"] = True
     check_plot_path(args.plot)
-    sc = scenario_from_args(args, **changes)
+    sc, _ = apply_grasp_flags(args, scenario_from_args(args, **changes))
     out_dir = check_output_dir(args.out, "--out") if args.out is not None else None
     res = simulate(scenario=sc)
     if out_dir is not None:
@@ -56,8 +57,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return status
     print(f"gripforce simulate: {sc.controller} with estimator {sc.estimator}, k_w = {sc.workpiece.k_w:g} N/m, "
           f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s")
+    if sc.grasp is not None:
+        print(f"  grasp: gap {sc.grasp.gap_m:g} m, approach at {sc.grasp.approach_speed_m_per_s:g} m/s, "
+              f"L_a = {sc.gripper.L_a:g} H, i_max = {sc.gripper.i_max:g} A")
     print(f"  termination            {res.termination}")
-    for key, val in res.metrics.items():
+    for key, val in {**res.metrics, **(res.grasp or {})}.items():
         print(f"  {key:22s} {val:.6g}")
     print(f"  {'overshoot_abs_pct':22s} {res.overshoot_abs_pct:.6g}   (overshoot_pct is on the step increment, "
           f"overshoot_abs_pct on the {sc.protocol.force_N:g} N level)")
@@ -121,6 +125,7 @@ def register(sub: Any) -> None:
     p.add_argument("--force-phase-s", type=_float, metavar="S", help="closed-loop force phase [s]")
     p.add_argument("--keep-adapting", action="store_true",
                    help="keep the estimator adapting in the force phase (default: estimates frozen)")
+    add_grasp_flags(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR",
                    help="write trace.csv and trace.parquet (columns t_s and the signals of "

@@ -18,6 +18,7 @@ from typing import Any
 
 from gripforce.cli.common import add_log_flags, log, print_json, save_figure, scenario_from_args
 from gripforce.cli.common import float_arg as _float
+from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
 from gripforce.errors import ConfigError, UsageError, short_repr
 from gripforce.limits import (
     MAX_CASES,
@@ -138,8 +139,8 @@ def build_spec(args: argparse.Namespace) -> Any:
         kw = load_sweep_config(path)
     ns = argparse.Namespace(config=args.config, m_w=args.m_w, k_w=None, b_w=None, controller=None,
                             estimator=None, ts=args.ts, noise_std=args.noise_std, seed=None, set=args.set)
-    base = scenario_from_args(ns)
-    axes = list(kw.get("axes", ()))
+    base, grasp_axes = apply_grasp_flags(args, scenario_from_args(ns), ranges=True)
+    axes = [a for a in kw.get("axes", ()) if a.path not in {g.path for g in grasp_axes}] + grasp_axes
     mc = args.monte_carlo if args.monte_carlo is not None else kw.get("monte_carlo", 0)
     mc = check_count("--monte-carlo", mc, 0, MAX_CASES)
     box = kw.get("box", KNOWN_BOX)
@@ -375,6 +376,7 @@ def register(sub: Any) -> None:
     g.add_argument("--estimator", metavar="NAME", help="estimator for every controller: none, paper, rls, physical")
     g.add_argument("--ts", type=_float, metavar="TS", help="sample period Ts [s]")
     g.add_argument("--noise-std", type=_float, metavar="N", help="sensor noise standard deviation [N]")
+    add_grasp_flags(p, ranges=True)
     g = p.add_argument_group("execution")
     g.add_argument("--out", required=True, metavar="DIR", help="output directory")
     g.add_argument("--resume", action="store_true",

@@ -21,6 +21,9 @@ OVERSHOOT_CONVENTION = ("overshoot_pct: python-control step_info on the step inc
                         "100 (max y - r) / (r - y0) with y0 the force at the start of the force phase; "
                         "overshoot_abs_pct: on the absolute level, 100 (max y - r) / r (the spec's expected values)")
 """How the two overshoots are measured; stated in every ``--json`` output and ``metrics.json``."""
+GRASP_OVERSHOOT_CONVENTION = ("grasp: overshoot_pct = overshoot_abs_pct = 100 max(0, impact_peak_N - r) / r, the "
+                              "largest true force from the touch to the release over the target force r")
+"""The grasp protocol's overshoot (issue #13: over the target force)."""
 
 
 def _version() -> str:
@@ -41,7 +44,8 @@ class SimulationResult:
     steps: int
     identified: dict[str, float | None]
     theta_hat: np.ndarray
-    k_force: int
+    k_force: int  # first sample of the force phase (grasp: the hand-over to force control)
+    grasp: dict[str, float] | None = None  # the grasp metrics (gripforce.sim.grasp_engine.GRASP_METRICS)
 
     def __repr__(self) -> str:
         from gripforce.display import simulation_repr
@@ -83,8 +87,14 @@ class SimulationResult:
         out: dict[str, Any] = {"controller": self.scenario.controller, "estimator": self.scenario.estimator,
                                "termination": self.termination}
         out.update(self.metrics)
-        out["overshoot_abs_pct"] = self.overshoot_abs_pct
-        out["overshoot_convention"] = OVERSHOOT_CONVENTION
+        if self.grasp is not None:
+            # A grasp's overshoot is over the target force from the touch on (the impact included): both agree.
+            out.update(self.grasp)
+            out["overshoot_abs_pct"] = self.metrics["overshoot_pct"]
+            out["overshoot_convention"] = GRASP_OVERSHOOT_CONVENTION
+        else:
+            out["overshoot_abs_pct"] = self.overshoot_abs_pct
+            out["overshoot_convention"] = OVERSHOOT_CONVENTION
         out.update(self.identified)
         return out
 
@@ -175,6 +185,8 @@ class BatchResult:
     steps: np.ndarray
     estimates: np.ndarray  # (nc,) estimator output records at the end (gripforce.estimators.base.OUTPUT)
     traces: np.ndarray  # (n_trace, N, N_SIG)
+    grasp: np.ndarray | None = None  # (nc, N_GRASP) grasp metrics (gripforce.sim.grasp_engine.GRASP_METRICS)
+    phases: np.ndarray | None = None  # (nc,) the supervisors' final states (grasp only)
 
     def __repr__(self) -> str:
         from gripforce.display import batch_repr

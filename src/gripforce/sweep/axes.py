@@ -14,11 +14,12 @@ from gripforce import registry
 from gripforce.errors import ConfigError
 from gripforce.limits import MAX_CASES
 from gripforce.params import Gripper, Workpiece
+from gripforce.scenario.grasp import Grasp
 from gripforce.scenario.types import Protocol, Sensor, SimulationConfig
 
 __all__ = ["Axis", "apply_values", "check_axis_path", "make_range", "parse_range", "typed_values"]
 
-SECTIONS = ("gripper", "model_gripper", "workpiece", "sensor", "simulation", "protocol")
+SECTIONS = ("gripper", "model_gripper", "workpiece", "sensor", "simulation", "protocol", "grasp")
 GROUP_SECTIONS = ("protocol", "simulation")  # a batch shares these: their axes split chunks
 
 
@@ -106,7 +107,8 @@ class Axis:
 
     @property
     def is_group(self) -> bool:
-        return self.section in GROUP_SECTIONS
+        # A grasp batch shares its length (issue #13).
+        return self.section in GROUP_SECTIONS or self.path == "grasp.duration_s"
 
     def applies_to(self, controller: str, estimator: str) -> bool:
         parts = self.path.split(".")
@@ -133,7 +135,7 @@ def check_axis_path(path: str) -> dataclasses.Field:
         if len(parts) != 2:
             raise ConfigError(f"sweep axis {path!r}: expected {sec}.FIELD")
         cls = {"gripper": Gripper, "model_gripper": Gripper, "workpiece": Workpiece, "sensor": Sensor,
-               "simulation": SimulationConfig, "protocol": Protocol}[sec]
+               "simulation": SimulationConfig, "protocol": Protocol, "grasp": Grasp}[sec]
         fields = {f.name: f for f in dataclasses.fields(cls)}
         if parts[1] not in fields:
             raise ConfigError(f"sweep axis {path!r}: unknown field {parts[1]!r}; valid: {', '.join(fields)}")
@@ -197,6 +199,9 @@ def apply_values(sc: Any, values: Mapping[str, Any]) -> Any:
         obj = getattr(sc, sec)
         if sec == "model_gripper" and obj is None:
             obj = sc.gripper
+        if sec == "grasp" and obj is None:
+            raise ConfigError(f"sweep axis grasp.{next(iter(kv))}: the base scenario has no [grasp] section "
+                              "(use --protocol grasp or a scenario file with [grasp])")
         ch[sec] = dataclasses.replace(obj, **kv)
     if cfg:
         ch["controller_config"] = dataclasses.replace(sc.controller_config, **cfg)

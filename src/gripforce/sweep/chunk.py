@@ -31,6 +31,10 @@ def schema(spec: SweepSpec) -> Any:
     cols += [(a.path, pa.string() if a.is_text else pa.int64() if a.is_int else pa.float64())
              for a in spec.extra_columns()]
     cols += [(m, pa.float64()) for m in METRIC_NAMES]
+    if spec.base.grasp is not None:
+        from gripforce.sim.grasp_engine import GRASP_METRICS
+
+        cols += [(m, pa.float64()) for m in GRASP_METRICS]
     cols += [(c, pa.float64()) for c in EST_COLUMNS]
     cols += [("k_w_err_pct", pa.float64()), ("b_w_err_pct", pa.float64()), ("ident_err_pct", pa.float64()),
              ("termination", pa.string()), ("steps", pa.int64())]
@@ -103,6 +107,11 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
             cols[ax.path] = [None] * n if ax.is_text or ax.is_int else np.full(n, np.nan)
     for k, m in enumerate(METRIC_NAMES):
         cols[m] = res.metrics[:, k]
+    if res.grasp is not None:
+        from gripforce.sim.grasp_engine import GRASP_METRICS
+
+        for k, m in enumerate(GRASP_METRICS):
+            cols[m] = res.grasp[:, k]
     for k, c in enumerate(EST_COLUMNS):
         cols[c] = e[:, k]
     cols["k_w_err_pct"] = k_err

@@ -19,6 +19,8 @@ KEY_METRICS = {
     "u_hf": "u_hf_rms_V",
     "ident": "ident_err_pct",
 }
+GRASP_SUMMARY = ("impact_peak_N", "grasp_time_s", "contact_losses", "false_contacts", "peak_current_A")
+"""The grasp metrics a grasp sweep's summary shows too (worst = largest)."""
 ALIASES = {**KEY_METRICS, "sse": "steady_state_error_N", "rise": "rise_time_s", "tv": "u_tv_V_per_s",
            "reversals": "u_reversals_per_s", "u_max": "u_max_abs_V"}
 _IDENT = ("k_w_err_pct", "b_w_err_pct", "ident_err_pct")
@@ -54,7 +56,8 @@ def summarize(df: Any, thresholds: Mapping[str, float]) -> dict[str, Any]:
         entry: dict[str, Any] = {"cases": len(d), "completed": int(done.sum()),
                                  "terminations": {str(k): int(v) for k, v in d["termination"].value_counts().items()},
                                  "metrics": {}, "checks": []}
-        for name in dict.fromkeys((*KEY_METRICS.values(), "steady_state_error_N", *thr)):
+        grasp = [m for m in GRASP_SUMMARY if m in d.columns]
+        for name in dict.fromkeys((*KEY_METRICS.values(), "steady_state_error_N", *grasp, *thr)):
             v = d.loc[done, name].abs() if name == "steady_state_error_N" else d.loc[done, name]
             v = v.dropna()
             if v.empty:
