@@ -10,6 +10,7 @@ import numpy as np
 
 from gripforce.cli.common import add_scenario_flags, check_plot_path, print_json, scenario_from_args
 from gripforce.cli.common import float_arg as _float
+from gripforce.cli.plant_flags import add_plant_flags, plant_from_args
 from gripforce.errors import UsageError
 
 __all__ = ["register"]
@@ -82,7 +83,10 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
     ESTIMATORS = tuple(n for n in names() if n != "none")
     if args.log:
+        if args.plant != "exact":
+            raise UsageError("--log identifies from a recorded log: no plant is simulated, so --plant does not apply")
         return _cmd_identify_log(args, ESTIMATORS)
+    plant = plant_from_args(args)
 
     check_plot_path(args.plot)
     for flag, value in (("--duration", args.duration), ("--ts", args.ts), ("--noise-std", args.noise_std)):
@@ -120,16 +124,19 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     excitation: Any = args.excitation
     if args.excitation_file:
         excitation = _load_excitation(args.excitation_file)
-    res = identify(sc, duration_s=args.duration, excitation=excitation)
+    plant.check(sc)
+    res = identify(sc, duration_s=args.duration, excitation=excitation, plant=None if plant.is_exact else plant)
     if args.plot:
         res.plot(args.plot)
     summary = res.summary()
+    summary["plant"] = plant.kind
     if args.json:
         print_json(summary)
         return 0
     wp = sc.workpiece
+    on = "" if plant.is_exact else f", on {plant.describe()}"
     print(f"gripforce identify: estimator {res.estimator}, {res.excitation} excitation for {res.duration_s:g} s, "
-          f"Ts = {res.sample_period_s:g} s, noise {sc.sensor.noise_std_N:g} N (seed {sc.sensor.seed})")
+          f"Ts = {res.sample_period_s:g} s, noise {sc.sensor.noise_std_N:g} N (seed {sc.sensor.seed}){on}")
     print(f"  true workpiece       k_w = {wp.k_w:g} N/m, b_w = {wp.b_w:g} N*s/m, m_w = {wp.m_w:g} kg")
     if res.diverged:
         print("  DIVERGED: the estimate became non-finite; no estimate is reported")
@@ -169,4 +176,5 @@ def register(sub: Any) -> None:
     p.add_argument("--stop-s", type=_float, metavar="S", help="with --log: the window's end [s]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="plot the estimates against the truth to this file")
+    add_plant_flags(p)
     p.set_defaults(func=_cmd_identify)

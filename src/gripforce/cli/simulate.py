@@ -8,6 +8,7 @@ from typing import Any
 
 from gripforce.cli.common import add_scenario_flags, check_plot_path, print_json, scenario_from_args
 from gripforce.cli.common import float_arg as _float
+from gripforce.cli.plant_flags import add_plant_flags
 from gripforce.errors import UsageError
 from gripforce.scenario import check_writable_dir
 
@@ -15,7 +16,8 @@ __all__ = ["register"]
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gripforce.simulate import simulate
+    from gripforce.cli.plant_flags import plant_from_args
+    from gripforce.cosim.batch import simulate_on
 
     changes: dict[str, Any] = {}
     if args.force is not None:
@@ -30,18 +32,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         changes["adapt_during_force"] = True
     check_plot_path(args.plot)
     sc = scenario_from_args(args, **changes)
+    plant = plant_from_args(args)
+    plant.check(sc)
     out_dir = check_writable_dir(args.out) if args.out else None
-    res = simulate(scenario=sc)
+    res = simulate_on(plant, sc)
     if out_dir is not None:
         res.save(out_dir)
     if args.plot:
         res.plot(args.plot)
     summary = res.summary()
+    summary["plant"] = plant.kind
     if args.json:
         print_json(summary)
         return 0
+    on = "" if plant.is_exact else f" on {plant.describe()}"
     print(f"gripforce simulate: {sc.controller} with estimator {sc.estimator}, k_w = {sc.workpiece.k_w:g} N/m, "
-          f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s")
+          f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s{on}")
     print(f"  termination            {res.termination}")
     for key, val in res.metrics.items():
         print(f"  {key:22s} {val:.6g}")
@@ -78,6 +84,7 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR", help="write trace (CSV, Parquet), metrics.json and scenario.toml")
     p.add_argument("--plot", metavar="FILE", help="plot force and input to this file (.png at 300 dpi, .svg, .pdf)")
+    add_plant_flags(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Figs. 3 and 4 and the controller table")

@@ -18,6 +18,7 @@ from typing import Any
 
 from gripforce.cli.common import float_arg as _float
 from gripforce.cli.common import print_json, scenario_from_args
+from gripforce.cli.plant_flags import add_plant_flags, plant_from_args
 from gripforce.errors import UsageError
 
 __all__ = ["register"]
@@ -62,6 +63,8 @@ def build_spec(args: argparse.Namespace) -> Any:
     ns = argparse.Namespace(config=args.config, m_w=args.m_w, k_w=None, b_w=None, controller=None,
                             estimator=None, ts=args.ts, noise_std=args.noise_std, seed=args.seed)
     base = scenario_from_args(ns)
+    plant = plant_from_args(args)
+    plant.check(base)
     axes = list(kw.get("axes", ()))
     mc = args.monte_carlo if args.monte_carlo is not None else kw.get("monte_carlo", 0)
     if mc < 0:
@@ -77,7 +80,7 @@ def build_spec(args: argparse.Namespace) -> Any:
             box = dataclasses.replace(box, **{f"{path[-3:]}_min": lo, f"{path[-3:]}_max": hi})
         else:
             axes.append(Axis(path, parse_range(text, log=not args.linear, name=flag)))
-    if not mc and not axes:
+    if not mc and not axes and not plant.fixed:  # a user's MJCF is one plant: no default box grid on it
         axes = [Axis("workpiece.k_w", make_range(KNOWN_BOX.k_w_min, KNOWN_BOX.k_w_max, 20, log=not args.linear)),
                 Axis("workpiece.b_w", make_range(KNOWN_BOX.b_w_min, KNOWN_BOX.b_w_max, 10, log=not args.linear))]
     # k_w, b_w first: the heatmap axes, in a stable order
@@ -92,7 +95,7 @@ def build_spec(args: argparse.Namespace) -> Any:
     unc = args.gripper_uncertainty if args.gripper_uncertainty is not None else kw.get("gripper_uncertainty", 0.0)
     spec = SweepSpec(base=base, controllers=tuple(controllers), estimator=estimator, axes=tuple(axes),
                      monte_carlo=int(mc), box=box if mc else KNOWN_BOX, seed=int(seed),
-                     gripper_uncertainty=unc)
+                     gripper_uncertainty=unc, plant=None if plant.is_exact else plant)
     _warn_outside_box(spec, box if mc else KNOWN_BOX)
     return spec
 
@@ -138,8 +141,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         _no_library_tracebacks()
     progress = (not args.quiet) and sys.stderr.isatty()
     if not args.quiet:
+        on = "" if spec.plant is None else f" on {spec.plant.describe()}"
         print(f"gripforce sweep: {spec.n_cases} cases ({', '.join(f'{c} {n}' for c, n in spec.block_sizes().items())})"
-              f" -> {out}", file=sys.stderr)
+              f"{on} -> {out}", file=sys.stderr)
     with OutputLock(out):  # held through the heatmaps too: they are files of --out
         res = sweep(spec=spec, out=out, chunk_size=args.chunk_size, resume=args.resume, workers=args.workers,
                     scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout,
@@ -238,6 +242,7 @@ def register(sub: Any) -> None:
     g.add_argument("--estimator", metavar="NAME", help="estimator for every controller: none, paper, rls, physical")
     g.add_argument("--ts", type=_float, metavar="TS", help="sample period Ts [s]")
     g.add_argument("--noise-std", type=_float, metavar="N", help="sensor noise standard deviation [N]")
+    add_plant_flags(p)
     g = p.add_argument_group("execution")
     g.add_argument("--out", required=True, metavar="DIR", help="output directory")
     g.add_argument("--resume", action="store_true",

@@ -25,7 +25,7 @@ import functools
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -41,7 +41,7 @@ from gripforce.sim.engine import WINDOW_EXACT, WINDOW_FFT
 from gripforce.sim.noise import case_seed
 from gripforce.simulate import Scenario, SimulationResult, pack_algorithms, protocol_arrays
 
-__all__ = ["ELEMENTS", "MujocoPlant", "OpenLoopTrace", "simulate_mujoco"]
+__all__ = ["ELEMENTS", "MujocoCase", "MujocoPlant", "OpenLoopTrace", "run_mujoco_case", "simulate_mujoco"]
 
 ELEMENTS = {"rack": RACK_JOINT, "actuator": ACTUATOR, "sensor": SENSOR, "workpiece": WORKPIECE_JOINT}
 """The element names a model must have, by role (``names=`` overrides them)."""
@@ -259,32 +259,22 @@ def _count(model: mujoco.MjModel, obj: mujoco.mjtObj) -> int:
             mujoco.mjtObj.mjOBJ_SENSOR: model.nsensor}[obj]
 
 
-def simulate_mujoco(*, scenario: Scenario | None = None, plant: MujocoPlant | None = None, gap_m: float = 0.0,
-                    options: MujocoOptions | None = None, excitation: np.ndarray | None = None, case_index: int = 0,
-                    **changes: Any) -> SimulationResult:
-    """Simulate one scenario with MuJoCo as the plant, through the compiled step of the simulator and the Runner.
+class MujocoCase(NamedTuple):
+    """The raw arrays of one closed-loop co-simulation (what :func:`simulate_mujoco` labels)."""
 
-    Parameters
-    ----------
-    scenario : Scenario, optional
-        As for :func:`gripforce.simulate.simulate`; ``**changes`` replace its fields.
-    plant : MujocoPlant, optional
-        A model to use; by default :meth:`MujocoPlant.from_params` of the scenario's (true) gripper and
-        workpiece, with ``gap_m`` [m] and ``options``, and the scenario's ``u_max_V`` as control range.
-    excitation : ndarray, optional
-        A user-given identification input [V], one value per sample of the identification phase.
-    case_index : int
-        The noise stream is that of case ``case_index`` of a batch seeded with the sensor's seed: 0 is the one
-        :func:`gripforce.simulate.simulate` draws.
-    """
-    if scenario is not None and not isinstance(scenario, Scenario):
-        raise ConfigError(f"simulate_mujoco(scenario=...) must be a Scenario, got {type(scenario).__name__}")
-    sc = (scenario or Scenario()).replace(**changes) if changes else (scenario or Scenario())
-    if plant is None:
-        plant = MujocoPlant.from_params(sc.gripper, sc.workpiece, gap_m=gap_m, options=options,
-                                        u_max_V=sc.simulation.u_max_V)
-    elif options is not None or gap_m != 0.0:
-        raise ConfigError("simulate_mujoco: give either a plant or gap_m/options to build one, not both")
+    termination: int
+    steps: int
+    trace: np.ndarray  # (N, engine.N_SIG), the engine's trace columns
+    extra: np.ndarray  # (N, 3): EXTRA_SIGNALS
+    metrics: np.ndarray  # (N_METRICS,)
+    estimate: np.ndarray  # the estimator's one-element output record at the end
+    k_force: int
+
+
+def run_mujoco_case(sc: Scenario, plant: MujocoPlant, *, excitation: np.ndarray | None = None,
+                    case_index: int = 0, seed: int | None = None) -> MujocoCase:
+    """One scenario through ``plant`` (reset first); the noise stream of ``(seed, case_index)``, where ``seed``
+    defaults to the scenario's sensor seed (a batch's case ``case_index`` draws the same)."""
     Ts = sc.sample_period_s
     pa = protocol_arrays(sc.protocol, Ts, excitation)
     # The records the Runner and the engine run: the same compiled step (sim.sample.controller_sample).
@@ -300,11 +290,46 @@ def simulate_mujoco(*, scenario: Scenario | None = None, plant: MujocoPlant | No
     ctrl, sdata, qpos, qvel, warn = plant._views()
     sim = sc.simulation
     sat_steps = max(1, int(round(sim.saturation_limit_s / Ts)))
+    base_seed = sc.sensor.seed if seed is None else int(seed)
     term, steps = MK.closed_loop(
         _functions(), lay, plant.substep_s, plant.gap_m, ctrl, sdata, qpos, qvel, warn, pk.ep, es, eo, pk.cp, cs, co,
         pa.mode, pa.u_open, pa.shape, pa.shape_dot, pa.adapt, sc.protocol.force_N, sc.sensor.noise_std_N,
-        sc.sensor.quantization_N, sc.sensor.delay_samples, np.uint64(case_seed(sc.sensor.seed, int(case_index))),
+        sc.sensor.quantization_N, sc.sensor.delay_samples, np.uint64(case_seed(base_seed, int(case_index))),
         sim.u_max_V, Ts, sim.force_limit_N, sat_steps, pa.k_force, window, trace, extra, metrics, contact)
+    return MujocoCase(int(term), int(steps), trace, extra, metrics, eo, int(pa.k_force))
+
+
+def simulate_mujoco(*, scenario: Scenario | None = None, plant: MujocoPlant | None = None, gap_m: float = 0.0,
+                    options: MujocoOptions | None = None, excitation: np.ndarray | None = None, case_index: int = 0,
+                    seed: int | None = None, **changes: Any) -> SimulationResult:
+    """Simulate one scenario with MuJoCo as the plant, through the compiled step of the simulator and the Runner.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        As for :func:`gripforce.simulate.simulate`; ``**changes`` replace its fields.
+    plant : MujocoPlant, optional
+        A model to use; by default :meth:`MujocoPlant.from_params` of the scenario's (true) gripper and
+        workpiece, with ``gap_m`` [m] and ``options``, and the scenario's ``u_max_V`` as control range.
+    excitation : ndarray, optional
+        A user-given identification input [V], one value per sample of the identification phase.
+    case_index : int
+        The noise stream is that of case ``case_index`` of a batch seeded with ``seed``: 0 is the one
+        :func:`gripforce.simulate.simulate` draws.
+    seed : int, optional
+        The batch seed of the noise stream (default: the sensor's seed), as in
+        :func:`gripforce.simulate.simulate_batch`.
+    """
+    if scenario is not None and not isinstance(scenario, Scenario):
+        raise ConfigError(f"simulate_mujoco(scenario=...) must be a Scenario, got {type(scenario).__name__}")
+    sc = (scenario or Scenario()).replace(**changes) if changes else (scenario or Scenario())
+    if plant is None:
+        plant = MujocoPlant.from_params(sc.gripper, sc.workpiece, gap_m=gap_m, options=options,
+                                        u_max_V=sc.simulation.u_max_V)
+    elif options is not None or gap_m != 0.0:
+        raise ConfigError("simulate_mujoco: give either a plant or gap_m/options to build one, not both")
+    raw = run_mujoco_case(sc, plant, excitation=excitation, case_index=case_index, seed=seed)
+    trace, extra, eo, n = raw.trace, raw.extra, raw.estimate, raw.trace.shape[0]
     signals = {name: trace[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS)}
     signals.update({name: extra[:, j].copy() for j, name in enumerate(MK.EXTRA_SIGNALS)})
     wp = eo["workpiece"][0]
@@ -314,7 +339,7 @@ def simulate_mujoco(*, scenario: Scenario | None = None, plant: MujocoPlant | No
         "b_w": float(wp[1]) if has_wp else None,
         "m_w": float(wp[0]) if has_wp else None,
     }
-    return SimulationResult(scenario=sc, time_s=np.arange(n) * Ts, signals=signals,
-                            metrics={k: float(v) for k, v in zip(METRIC_NAMES, metrics, strict=True)},
-                            termination=engine.TERMINATIONS[int(term)], steps=int(steps), identified=identified,
-                            theta_hat=eo["theta"][0].copy(), k_force=pa.k_force)
+    return SimulationResult(scenario=sc, time_s=np.arange(n) * sc.sample_period_s, signals=signals,
+                            metrics={k: float(v) for k, v in zip(METRIC_NAMES, raw.metrics, strict=True)},
+                            termination=engine.TERMINATIONS[raw.termination], steps=raw.steps, identified=identified,
+                            theta_hat=eo["theta"][0].copy(), k_force=raw.k_force)

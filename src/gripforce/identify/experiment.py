@@ -295,7 +295,7 @@ def _run_scenario(sc: Any, changes: Mapping[str, Any], duration_s: float, excita
 
 
 def identify(scenario: Any = None, *, duration_s: float = 1.0, excitation: str | np.ndarray = "multisine",
-             **changes: Any) -> IdentificationResult:
+             plant: Any = None, **changes: Any) -> IdentificationResult:
     """Run an open-loop identification experiment and return its trace and report.
 
     Parameters
@@ -310,6 +310,8 @@ def identify(scenario: Any = None, *, duration_s: float = 1.0, excitation: str |
         The spec §6 multisine (default), the PRBS of :func:`gripforce.simulate.prbs`, or a user-given input
         [V], one value per sample. Offset, amplitude and PRBS bit length come from ``scenario.protocol``
         (defaults 0.5 V, 0.12 V, 2 ms).
+    plant : gripforce.cosim.plantspec.PlantSpec, optional
+        The plant the experiment runs on (default: the exact plant; MuJoCo with ``PlantSpec(kind="mujoco")``).
     **changes
         Scenario fields (``workpiece=``, ``estimator=``, ``estimator_config=``, ``sensor=``, ...) or the
         shortcuts ``k_w``, ``b_w``, ``m_w``, ``noise_std_N``, ``seed``, ``sample_period_s``.
@@ -330,7 +332,12 @@ def identify(scenario: Any = None, *, duration_s: float = 1.0, excitation: str |
         if user_u.shape != (n,) or not np.all(np.isfinite(user_u)):
             raise ParameterError("excitation", f"{user_u.size} samples",
                                  f"{n} finite samples [V] (duration {duration_s:g} s at Ts = {Ts:g} s)")
-    batch = simulate_batch([run], n_traces=1, excitation=user_u)
+    if plant is None:
+        batch = simulate_batch([run], n_traces=1, excitation=user_u)
+    else:
+        from gripforce.cosim.batch import simulate_batch_on
+
+        batch = simulate_batch_on(plant, [run], n_traces=1, excitation=user_u)
     tr = batch.traces[0, :n]
     signals = {name: tr[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS) if name in _KEPT}
     term = engine.TERMINATIONS[int(batch.termination[0])]

@@ -32,7 +32,7 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
           gripper_uncertainty: float = 0.0, out: str | Path | None = None, chunk_size: int | None = None,
           resume: bool = False, workers: int | None = None, scheduler: str | None = None, client: Any = None,
           scheduler_timeout_s: float = 10.0, save_traces: int = 0, progress: bool | None = None,
-          spec: SweepSpec | None = None, log: Callable[[str], None] | None = None) -> SweepResult:
+          spec: SweepSpec | None = None, log: Callable[[str], None] | None = None, plant: Any = None) -> SweepResult:
     """Run a robustness sweep and return its :class:`SweepResult`.
 
     Parameters
@@ -65,6 +65,8 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
         Keep the full traces of the first K cases of each controller in ``out/traces/``.
     progress : bool, optional
         Progress bar (default: on a terminal or in a notebook; ``tqdm.auto`` if installed).
+    plant : PlantSpec, optional
+        The plant (:class:`gripforce.cosim.plantspec.PlantSpec`, e.g. MuJoCo); default: the exact plant.
     """
     if spec is None:
         axes: list[Axis] = []
@@ -81,7 +83,9 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
             controllers = [c.strip() for c in controllers.split(",") if c.strip()]
         spec = SweepSpec(base=base, controllers=tuple(controllers or ()), estimator=estimator, axes=tuple(axes),
                          monte_carlo=int(monte_carlo), box=box, seed=int(seed),
-                         gripper_uncertainty=float(gripper_uncertainty))
+                         gripper_uncertainty=float(gripper_uncertainty), plant=plant)
+    elif plant is not None:
+        raise ConfigError("sweep: give the plant in the spec (SweepSpec(plant=...)), not beside it")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
         raise ParameterError("sweep.workers", workers, "an integer >= 1")
     if save_traces < 0:

@@ -89,6 +89,10 @@ class SweepSpec:
     gripper_uncertainty : float
         If > 0, the plant's gripper has k_s, b_s, m_r, b_r, J_m, R_a and k_t scaled by independent uniform factors
         in ``[1 - u, 1 + u]``; the controller and the estimator keep the nominal gripper.
+    plant : PlantSpec, optional
+        The plant that closes the loop (:class:`gripforce.cosim.plantspec.PlantSpec`; default: the exact one).
+        A user's MJCF is a fixed plant: no axis, Monte Carlo or uncertainty may vary the plant's gripper or
+        workpiece then.
     """
 
     base: Any = None
@@ -99,6 +103,7 @@ class SweepSpec:
     box: Box = KNOWN_BOX
     seed: int = 0
     gripper_uncertainty: float = 0.0
+    plant: Any = None
     _blocks: tuple[_Block, ...] = field(default=(), init=False, repr=False, compare=False)
     _bases: tuple[Any, ...] = field(default=(), init=False, repr=False, compare=False)
 
@@ -120,6 +125,7 @@ class SweepSpec:
         if isinstance(u, bool) or not isinstance(u, (int, float)) or not (0.0 <= u < 1.0):
             raise ParameterError("sweep.gripper_uncertainty", u, "[0, 1) (a relative half-width, 0.2 = +-20 %)")
         object.__setattr__(self, "gripper_uncertainty", float(u))
+        _check_plant(self)
         axes = tuple(typed_values(a, check_axis_path(a.path)) for a in self.axes)
         seen = set()
         for a in axes:
@@ -241,9 +247,28 @@ class SweepSpec:
             "box": dataclasses.asdict(self.box) if self.monte_carlo else None,
             "seed": int(self.seed),
             "gripper_uncertainty": self.gripper_uncertainty,
+            "plant": self.plant.identity() if self.plant is not None else {"kind": "exact"},
             "kernel": kernel_identity(),
         }
         return json.loads(json.dumps(d, default=_json_default))
+
+
+def _check_plant(spec: SweepSpec) -> None:
+    from gripforce.cosim.plantspec import PlantSpec
+
+    pl = spec.plant
+    if pl is None:
+        return
+    if not isinstance(pl, PlantSpec):
+        raise ConfigError(f"sweep plant must be a gripforce.cosim.plantspec.PlantSpec, got {type(pl).__name__}")
+    if pl.fixed:
+        varied = [a.path for a in spec.axes if a.path.split(".")[0] in ("gripper", "workpiece")]
+        varied += ["monte_carlo"] if spec.monte_carlo else []
+        varied += ["gripper_uncertainty"] if spec.gripper_uncertainty else []
+        if varied:
+            raise ConfigError(f"{pl.mjcf_source or 'MJCF'}: a user's MJCF is a fixed plant, so {varied[0]} cannot "
+                              "vary it; sweep the controller, estimator, sensor or model_gripper instead, or use "
+                              "the built model (no --mjcf)")
 
 
 def _json_default(o: Any) -> Any:
