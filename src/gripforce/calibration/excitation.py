@@ -16,6 +16,7 @@ import numba
 import numpy as np
 
 from gripforce.errors import ConfigError, ParameterError
+from gripforce.safeio import oserror_text
 
 __all__ = ["EXPERIMENTS", "calibration_excitation", "mls", "write_excitation"]
 
@@ -132,5 +133,5 @@ def write_excitation(path: str | Path, u: np.ndarray, info: dict[str, Any]) -> P
     try:
         np.savetxt(p, u, fmt="%.17g", header=header)
     except OSError as exc:
-        raise ConfigError(f"cannot write {str(p)!r}: {exc.strerror or exc}") from None
+        raise ConfigError(f"cannot write {str(p)!r}: {oserror_text(exc)}") from None
     return p

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from gripforce.errors import ConfigError
+from gripforce.safeio import oserror_text
 from gripforce.sweep.spec import Chunk
 
 __all__ = ["IntegrityError", "OutputError", "Store", "part_record", "sha256_bytes", "table_bytes"]
@@ -53,7 +54,7 @@ class IntegrityError(ConfigError):
 def _write_failed(path: Path, exc: OSError) -> OutputError:
     if exc.errno in (errno.ENOSPC, errno.EDQUOT):
         return OutputError(f"cannot write {str(path)!r}: the disk is full; {_RESUME_HINT} after freeing space")
-    return OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}; {_RESUME_HINT}")
+    return OutputError(f"cannot write {str(path)!r}: {oserror_text(exc)}; {_RESUME_HINT}")
 
 
 def sha256_bytes(data: bytes | memoryview) -> str:
@@ -220,7 +221,7 @@ class Store:
         try:
             data = p.read_bytes()
         except OSError as exc:
-            return f"unreadable ({exc.strerror or exc})"
+            return f"unreadable ({oserror_text(exc)})"
         if len(data) == 0 or sha256_bytes(data) != rec["sha256"]:
             return "its SHA-256 differs from the manifest's"
         return None
