@@ -13,7 +13,7 @@ condition and controller meets the same cases). The reference protocol: 1 s iden
 for 1 s. The exact engine runs the same cases as the first column. Prints the Markdown tables of
 docs/mujoco.md, and first the static stiffness of the soft contact.
 
-Usage: ``python examples/mujoco_beyond_study.py [--seeds 20] [--work DIR]`` (about 40 CPU-minutes; the sweeps
+Usage: ``python examples/mujoco_beyond_study.py [--seeds 20] [--work DIR]`` (about 20 CPU-minutes; the sweeps
 are resumable: run it again with the same ``--work`` to continue or to print the tables again).
 """
 
@@ -35,19 +35,22 @@ from gripforce.sweep import sweep
 SEED = 14
 BASE = Scenario(sensor=Sensor(noise_std_N=0.01, seed=7))
 M = Gripper().M
-SOFT_CONTACT = dict(contact_timeconst_substeps=150.0, contact_impedance=0.99,
+# RK4 at 2e-5 s instead of the default 1e-5 s: half the cost, and 5.7 uN from the pad model (docs/mujoco.md,
+# "Convergence as the substep shrinks"), three orders below every effect studied here.
+H = 2e-5
+SOFT_CONTACT = dict(contact_timeconst_substeps=75.0, contact_impedance=0.99,
                     contact_impedance_touch_ratio=0.9 / 0.99, contact_width_m=5e-4)
 GEOMETRY = dict(pad_geometry="box", contact_tilt_deg=2.0, contact_friction=1.0)
 CONDITIONS: dict[str, MujocoOptions | None] = {
     "exact engine": None,
-    "MuJoCo, faithful": MujocoOptions(),
-    "soft contact (solimp)": MujocoOptions(**SOFT_CONTACT),
-    "pad 10 g": MujocoOptions(pad_mass_kg=0.01),
-    "friction 0.5 N": MujocoOptions(rack_frictionloss_N=0.5),
-    "armature +10 % M": MujocoOptions(rack_armature_kg=0.1 * M),
-    "flat pad, 2° tilt, μ = 1": MujocoOptions(**GEOMETRY),
-    "all of them": MujocoOptions(**SOFT_CONTACT, **GEOMETRY, pad_mass_kg=0.01, rack_frictionloss_N=0.5,
-                                 rack_armature_kg=0.1 * M),
+    "MuJoCo, faithful": MujocoOptions(substep_s=H),
+    "soft contact (solimp)": MujocoOptions(substep_s=H, **SOFT_CONTACT),
+    "pad 10 g": MujocoOptions(substep_s=H, pad_mass_kg=0.01),
+    "friction 0.5 N": MujocoOptions(substep_s=H, rack_frictionloss_N=0.5),
+    "armature +10 % M": MujocoOptions(substep_s=H, rack_armature_kg=0.1 * M),
+    "flat pad, 2° tilt, μ = 1": MujocoOptions(substep_s=H, **GEOMETRY),
+    "all of them": MujocoOptions(substep_s=H, **SOFT_CONTACT, **GEOMETRY, pad_mass_kg=0.01,
+                                 rack_frictionloss_N=0.5, rack_armature_kg=0.1 * M),
 }
 SHORT = {"exact engine": "exact", "MuJoCo, faithful": "faithful", "soft contact (solimp)": "solimp",
          "pad 10 g": "pad", "friction 0.5 N": "friction", "armature +10 % M": "armature",
@@ -63,9 +66,9 @@ def soft_contact_stiffness() -> None:
     print("\n### The soft contact at rest (open loop, 1 s held, (k_w, b_w) = (1234, 345))\n")
     print("| contact | force [N] | penetration [mm] | secant stiffness [N/m] | contacts |")
     print("|---|---|---|---|---|")
-    for name, opts in (("soft, sphere pad", MujocoOptions(**SOFT_CONTACT)),
-                       ("soft, flat pad on 2° tilt", MujocoOptions(**SOFT_CONTACT, **GEOMETRY)),
-                       ("faithful (stiff)", MujocoOptions())):
+    for name, opts in (("soft, sphere pad", CONDITIONS["soft contact (solimp)"]),
+                       ("soft, flat pad on 2° tilt", MujocoOptions(substep_s=H, **SOFT_CONTACT, **GEOMETRY)),
+                       ("faithful (stiff)", CONDITIONS["MuJoCo, faithful"])):
         for force in (1.0, 5.0, 10.0, 20.0):
             p = MujocoPlant.from_params(workpiece=wp, options=opts)
             tr = p.run_open_loop(np.full(10_000, force / K_u), 1e-4)

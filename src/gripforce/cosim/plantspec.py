@@ -104,10 +104,12 @@ class PlantSpec:
     def from_file(cls, path: str | Path, *, names: Mapping[str, str] | tuple[tuple[str, str], ...] = (),
                   substep_s: float | None = None) -> PlantSpec:
         """A user's MJCF file as the plant (read now: the spec carries the text, so workers need no file)."""
+        from gripforce.safeio import read_input_file
+
+        # bounded, regular files only: a FIFO or /dev/zero given as --mjcf must not hang or exhaust memory
+        data = read_input_file(str(path) if isinstance(path, Path) else path, "MJCF file")
         try:
-            xml = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"cannot read MJCF file {str(path)!r}: {exc.strerror or exc}") from None
+            xml = data.decode("utf-8")
         except UnicodeDecodeError:
             raise ConfigError(f"MJCF file {str(path)!r} is not UTF-8 text") from None
         pairs = tuple(names.items()) if isinstance(names, Mapping) else tuple(names)
