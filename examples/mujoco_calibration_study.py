@@ -48,6 +48,7 @@ ONLINE = Protocol(identification_s=0.0, force_phase_s=1.0, adapt_during_force=Tr
 CORNERS = [Workpiece(k_w=k, b_w=b) for k in (KNOWN_BOX.k_w_min, KNOWN_BOX.k_w_max)
            for b in (KNOWN_BOX.b_w_min, KNOWN_BOX.b_w_max)] + [Workpiece(k_w=1000.0, b_w=math.sqrt(1e5))]
 MUJOCO = PlantSpec(kind="mujoco")
+ROUTE = {"block": "block's m_w given", "pad": "m_w + m_pad given"}
 
 
 def mujoco_log(g: Gripper, w: Workpiece, u: np.ndarray, seed: int, gap_m: float = 0.0) -> tuple[Log, np.ndarray]:
@@ -112,6 +113,9 @@ def control(g: Gripper, calibrated: Gripper, case0: int) -> dict[str, np.ndarray
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=20, help="perturbed grippers")
+    p.add_argument("--calibrated-with", choices=tuple(ROUTE), default="block",
+                   help="the calibration whose model identifies and controls: the block's mass (default) or the "
+                        "block's mass plus the pad's given as the reference")
     args = p.parse_args()
     cal_err: dict[str, list] = {}
     ident: dict[str, list] = {}
@@ -125,7 +129,7 @@ def main() -> None:
         for route, c in cals.items():
             cal_err.setdefault(route, []).append(
                 [(c.values[n] / truth[n] - 1, (c.values[n] - truth[n]) / c.stderr[n]) for n in LUMPED])
-        calibrated = cals["block's m_w given"].gripper
+        calibrated = cals[ROUTE[args.calibrated_with]].gripper
         k = math.exp(rng.uniform(math.log(1.2 * KNOWN_BOX.k_w_min), math.log(0.8 * KNOWN_BOX.k_w_max)))
         b = math.exp(rng.uniform(math.log(1.2 * KNOWN_BOX.b_w_min), math.log(0.8 * KNOWN_BOX.b_w_max)))
         for name, r in identification(g, {"true": g, "calibrated": calibrated, "nominal": Gripper()},
