@@ -51,10 +51,13 @@ def run_chunk(spec: SweepSpec, chunk: Chunk, n_traces: int = 0, n_threads: int |
     samples = np.arange(chunk.start, chunk.stop, dtype=np.int64)
     scs = [spec.scenario(chunk.block, int(j)) for j in samples]
     if spec.plant is not None and not spec.plant.is_exact:  # MuJoCo: one co-simulation per case, GIL released
-        from gripforce.cosim.batch import simulate_batch_on
-        from gripforce.sweep.backends import cpu_count
+        import os
 
-        threads = n_threads if n_threads is not None else cpu_count()
+        from gripforce.cosim.batch import simulate_batch_on
+
+        # the usable cores, as sweep.backends.cpu_count counts them (not imported: backends imports this module)
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        threads = n_threads if n_threads is not None else cores
         res = simulate_batch_on(spec.plant, scs, case_index=samples, seed=int(spec.seed), n_traces=int(n_traces),
                                 threads=threads)
     elif n_threads == 1:  # the serial kernel releases the GIL and may run in several threads at once
