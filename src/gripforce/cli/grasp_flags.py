@@ -16,7 +16,7 @@ _GRASP_VALUES = (("gap", "gap_m"), ("approach_speed", "approach_speed_m_per_s"))
 
 def add_grasp_flags(p: argparse.ArgumentParser, *, ranges: bool = False) -> None:
     """``--protocol``, ``--gap``, ``--approach-speed``, ``--inductance``, ``--current-limit``, ``--encoder``,
-    ``--plant``; with ``ranges`` the gap and the approach speed may also be sweep axes ``START:STOP:COUNT``."""
+    ``--plant-model``; with ``ranges`` the gap and the approach speed may also be sweep axes ``START:STOP:COUNT``."""
     g = p.add_argument_group("grasp and plant (issue #13; SI units)")
     g.add_argument("--protocol", choices=("reference", "grasp"),
                    help="reference: identification then a force step (spec §6); grasp: approach from a gap, "
@@ -28,8 +28,10 @@ def add_grasp_flags(p: argparse.ArgumentParser, *, ranges: bool = False) -> None
     g.add_argument("--inductance", type=float_arg, metavar="H", help="armature inductance L_a [H] (0: neglected)")
     g.add_argument("--current-limit", type=float_arg, metavar="A", help="amplifier current limit i_max [A] (0: none)")
     g.add_argument("--encoder", type=int, metavar="COUNTS", help="encoder counts per motor revolution (0: none)")
-    g.add_argument("--plant", choices=("hybrid", "linear"),
-                   help="plant model: hybrid (spec §8, default) or linear (spec §2, always in contact)")
+    # Not --plant: that one picks the simulator (exact or MuJoCo, issue #14); this is the exact engine's model.
+    g.add_argument("--plant-model", dest="plant_model", choices=("hybrid", "linear"),
+                   help="the exact engine's plant model (simulation.plant): hybrid (spec §8, default) or linear "
+                        "(spec §2, always in contact)")
 
 
 def _value(text: str, flag: str) -> float:
@@ -73,6 +75,6 @@ def apply_grasp_flags(args: argparse.Namespace, sc: Any, *, ranges: bool = False
         ch["gripper"] = dataclasses.replace(sc.gripper, **gripper)
         if sc.model_gripper is not None:
             ch["model_gripper"] = dataclasses.replace(sc.model_gripper, **gripper)
-    if getattr(args, "plant", None) is not None:
-        ch["simulation"] = dataclasses.replace(sc.simulation, plant=args.plant)
+    if getattr(args, "plant_model", None) is not None:
+        ch["simulation"] = dataclasses.replace(sc.simulation, plant=args.plant_model)
     return (dataclasses.replace(sc, **ch) if ch else sc), axes

@@ -18,6 +18,7 @@ from gripforce.cli.common import (
 )
 from gripforce.cli.common import float_arg as _float
 from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
+from gripforce.cli.plant_flags import add_plant_flags
 from gripforce.errors import UsageError
 from gripforce.safeio import check_output_dir
 
@@ -25,7 +26,8 @@ __all__ = ["register"]
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gripforce.simulate import simulate
+    from gripforce.cli.plant_flags import plant_from_args
+    from gripforce.cosim.batch import simulate_on
 
     changes: dict[str, Any] = {}
     if args.force is not None:
@@ -40,13 +42,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         changes["adapt_during_force"] = True
     check_plot_path(args.plot)
     sc, _ = apply_grasp_flags(args, scenario_from_args(args, **changes))
+    plant = plant_from_args(args)
+    plant.check(sc)
     out_dir = check_output_dir(args.out, "--out") if args.out is not None else None
-    res = simulate(scenario=sc)
+    res = simulate_on(plant, sc)
     if out_dir is not None:
         res.save(out_dir)
     if args.plot is not None:
         save_figure(res.plot, args.plot)
     summary = res.summary()
+    summary["plant"] = plant.kind
     status = 0
     if args.strict and res.termination != "completed":
         # --strict: a run that saturated, diverged or hit the force limit is a failure for scripts
@@ -55,8 +60,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
         return status
+    on = "" if plant.is_exact else f" on {plant.describe()}"
     print(f"gripforce simulate: {sc.controller} with estimator {sc.estimator}, k_w = {sc.workpiece.k_w:g} N/m, "
-          f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s")
+          f"b_w = {sc.workpiece.b_w:g} N*s/m, Ts = {sc.sample_period_s:g} s{on}")
     if sc.grasp is not None:
         print(f"  grasp: gap {sc.grasp.gap_m:g} m, approach at {sc.grasp.approach_speed_m_per_s:g} m/s, "
               f"L_a = {sc.gripper.L_a:g} H, i_max = {sc.gripper.i_max:g} A")
@@ -134,6 +140,7 @@ def register(sub: Any) -> None:
     p.add_argument("--plot", metavar="FILE", help="plot force and input to this file (.png at 300 dpi, .svg, .pdf)")
     p.add_argument("--strict", action="store_true",
                    help="exit status 1 when the run did not complete (saturated, diverged, force limit)")
+    add_plant_flags(p)
     add_log_flags(p)
     p.set_defaults(func=_cmd_simulate)
 

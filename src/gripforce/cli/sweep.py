@@ -19,6 +19,7 @@ from typing import Any
 from gripforce.cli.common import add_log_flags, log, print_json, save_figure, scenario_from_args
 from gripforce.cli.common import float_arg as _float
 from gripforce.cli.grasp_flags import add_grasp_flags, apply_grasp_flags
+from gripforce.cli.plant_flags import add_plant_flags, plant_from_args
 from gripforce.errors import ConfigError, UsageError, short_repr
 from gripforce.limits import (
     MAX_CASES,
@@ -140,6 +141,8 @@ def build_spec(args: argparse.Namespace) -> Any:
     ns = argparse.Namespace(config=args.config, m_w=args.m_w, k_w=None, b_w=None, controller=None,
                             estimator=None, ts=args.ts, noise_std=args.noise_std, seed=None, set=args.set)
     base, grasp_axes = apply_grasp_flags(args, scenario_from_args(ns), ranges=True)
+    plant = plant_from_args(args)
+    plant.check(base)
     axes = [a for a in kw.get("axes", ()) if a.path not in {g.path for g in grasp_axes}] + grasp_axes
     mc = args.monte_carlo if args.monte_carlo is not None else kw.get("monte_carlo", 0)
     mc = check_count("--monte-carlo", mc, 0, MAX_CASES)
@@ -155,7 +158,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         else:
             _check_range_text(text, flag)
             axes.append(Axis(path, parse_range(text, log=not args.linear, name=flag)))
-    if not mc and not axes:
+    if not mc and not axes and not plant.fixed:  # a user's MJCF is one plant: no default box grid on it
         axes = [Axis("workpiece.k_w", make_range(KNOWN_BOX.k_w_min, KNOWN_BOX.k_w_max, 20, log=not args.linear)),
                 Axis("workpiece.b_w", make_range(KNOWN_BOX.b_w_min, KNOWN_BOX.b_w_max, 10, log=not args.linear))]
     # k_w, b_w first: the heatmap axes, in a stable order
@@ -175,7 +178,7 @@ def build_spec(args: argparse.Namespace) -> Any:
     unc = args.gripper_uncertainty if args.gripper_uncertainty is not None else kw.get("gripper_uncertainty", 0.0)
     spec = SweepSpec(base=base, controllers=tuple(controllers), estimator=estimator, axes=tuple(axes),
                      monte_carlo=mc, box=box if mc else KNOWN_BOX, seed=check_count("--seed", seed, 0, 2**63 - 1),
-                     gripper_uncertainty=unc)
+                     gripper_uncertainty=unc, plant=None if plant.is_exact else plant)
     _check_perturbed_gripper(spec)
     _warn_outside_box(spec, box if mc else KNOWN_BOX)
     return spec
@@ -274,7 +277,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None or args.scheduler is not None:
         _no_library_tracebacks()
     progress = (not args.quiet) and sys.stderr.isatty()
-    log.info("%d cases (%s) -> %s", spec.n_cases, ", ".join(f"{c} {n}" for c, n in spec.block_sizes().items()), out)
+    on = "" if spec.plant is None else f" on {spec.plant.describe()}"
+    log.info("%d cases (%s)%s -> %s", spec.n_cases, ", ".join(f"{c} {n}" for c, n in spec.block_sizes().items()),
+             on, out)
     with OutputLock(out):  # held through the heatmaps too: they are files of --out
         save_traces = _save_traces(args, spec, out)
         res = sweep(spec=spec, out=out, chunk_size=args.chunk_size, resume=args.resume, workers=args.workers,
@@ -377,6 +382,7 @@ def register(sub: Any) -> None:
     g.add_argument("--ts", type=_float, metavar="TS", help="sample period Ts [s]")
     g.add_argument("--noise-std", type=_float, metavar="N", help="sensor noise standard deviation [N]")
     add_grasp_flags(p, ranges=True)
+    add_plant_flags(p)
     g = p.add_argument_group("execution")
     g.add_argument("--out", required=True, metavar="DIR", help="output directory")
     g.add_argument("--resume", action="store_true",

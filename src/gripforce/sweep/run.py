@@ -33,7 +33,7 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
           gripper_uncertainty: float = 0.0, out: str | Path | None = None, chunk_size: int | None = None,
           resume: bool = False, workers: int | None = None, scheduler: str | None = None, client: Any = None,
           scheduler_timeout_s: float = 10.0, save_traces: int = 0, progress: bool | None = None,
-          spec: SweepSpec | None = None, log: Callable[[str], None] | None = None) -> SweepResult:
+          spec: SweepSpec | None = None, log: Callable[[str], None] | None = None, plant: Any = None) -> SweepResult:
     """Run a robustness sweep and return its :class:`SweepResult`.
 
     Parameters
@@ -69,6 +69,8 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
     log : callable, optional
         Receives one line per thing found on disk that a resume repairs or overrides (a damaged part recomputed,
         the chunk size or traces setting kept from the manifest); the CLI shows them as warnings.
+    plant : PlantSpec, optional
+        The plant (:class:`gripforce.cosim.plantspec.PlantSpec`, e.g. MuJoCo); default: the exact plant.
     """
     if spec is None:
         axes: list[Axis] = []
@@ -85,7 +87,9 @@ def sweep(base: Any = None, *, controllers: Sequence[str] | str | None = None, e
             controllers = [c.strip() for c in controllers.split(",") if c.strip()]
         spec = SweepSpec(base=base, controllers=tuple(controllers or ()), estimator=estimator, axes=tuple(axes),
                          monte_carlo=check_count("sweep.monte_carlo", monte_carlo), box=box, seed=seed,
-                         gripper_uncertainty=gripper_uncertainty)
+                         gripper_uncertainty=gripper_uncertainty, plant=plant)
+    elif plant is not None:
+        raise ConfigError("sweep: give the plant in the spec (SweepSpec(plant=...)), not beside it")
     # Counts are checked, never coerced: int(2.7) would silently run a different sweep than the one asked for.
     if workers is not None:
         check_count("sweep.workers", workers, 1, MAX_WORKERS)
