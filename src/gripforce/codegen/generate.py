@@ -131,9 +131,10 @@ def _translate_example(prefix: str) -> Any:
 
     f8, i8 = numba.float64, numba.int64
     lin = numba.from_dtype(sampled.LINEAR)
-    sigs = {noise.case_seed: (i8, i8), noise.next_normal: (numba.types.Array(numba.uint64, 1, "C"),),
-            protocol.multisine_at: (f8, f8, f8), sampled.force: (lin, f8, f8, f8, f8),
-            sampled.zoh_step: (lin, f8, f8, f8, f8, f8)}
+    sigs: dict[Any, tuple[Any, ...]] = {noise.case_seed: (i8, i8),
+                                        noise.next_normal: (numba.types.Array(numba.uint64, 1, "C"),),
+                                        protocol.multisine_at: (f8, f8, f8), sampled.force: (lin, f8, f8, f8, f8),
+                                        sampled.zoh_step: (lin, f8, f8, f8, f8, f8)}
     return translate(list(sigs), sigs, precision="double", prefix=prefix + "ex_",
                      struct_names={sampled.LINEAR: prefix + "ex_plant"}, export=False, check_numba=False)
 

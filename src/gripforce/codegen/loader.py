@@ -70,6 +70,8 @@ class GeneratedController:
         """``gf_step``: ``(y, y_ref, y_ref_dot)``, or for a grasp scenario ``(y, encoder_count)``."""
         if self.grasp:
             return float(self._fns["step"](self._ptr, float(y_N), int(encoder_count or 0)))
+        if y_ref_N is None:
+            raise TypeError("step(y_N, y_ref_N): the reference force is needed outside the grasp protocol")
         return float(self._fns["step"](self._ptr, float(y_N), float(y_ref_N), float(y_ref_dot_N_per_s)))
 
     @property

@@ -73,7 +73,7 @@ def _simulate_grasp_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarr
                                     termination=np.empty(nc, dtype=np.int8), steps=np.empty(nc, dtype=np.int64))
     kernel = grasp_engine.run_grasp_batch if parallel and nc > 1 else grasp_engine.run_grasp_batch_serial
     first = scenarios[0]
-    key = f"{kernel.__name__}:{first.estimator}:{first.controller}"
+    key = f"{'parallel' if kernel is grasp_engine.run_grasp_batch else 'serial'}:{first.estimator}:{first.controller}"
     _cache.compiling_notice(key, f"the grasp kernel for {first.controller} with estimator {first.estimator}")
     kernel(b, out)
     _cache.compiled(key)

@@ -66,13 +66,13 @@ def pack_plants(scenarios: list[Scenario]) -> tuple[np.ndarray, np.ndarray]:
         recs = [pack_linear(sc.gripper, sc.workpiece, sc.sample_period_s) for sc in scenarios]
         plant = (np.concatenate(recs) if nc > 1 else recs[0].copy()).view(np.recarray)
         return plant, np.concatenate([new_record(LINEAR_STATE)] * nc).view(np.recarray)
-    plant = np.zeros(nc, dtype=PARAM_DTYPE)
+    plant_h = np.zeros(nc, dtype=PARAM_DTYPE)
     state = np.zeros(nc, dtype=STATE_DTYPE)
     for i, sc in enumerate(scenarios):
-        plant[i] = _hybrid_record(sc.gripper, sc.workpiece, float(sc.sample_period_s), float(sc.simulation.u_max_V))
-        plant[i]["gap"] = sc.grasp.gap_m if sc.grasp is not None else 0.0
-        state[i] = hybrid.initial_state(plant[i])
-    return plant.view(np.recarray), state.view(np.recarray)
+        plant_h[i] = _hybrid_record(sc.gripper, sc.workpiece, float(sc.sample_period_s), float(sc.simulation.u_max_V))
+        plant_h[i]["gap"] = sc.grasp.gap_m if sc.grasp is not None else 0.0
+        state[i] = hybrid.initial_state(plant_h[i])
+    return plant_h.view(np.recarray), state.view(np.recarray)
 
 
 # ------------------------------------------------------------------------------- generic (plain Python)
