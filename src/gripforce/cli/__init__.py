@@ -11,13 +11,13 @@ import sys
 from collections.abc import Sequence
 
 from gripforce import __version__
-from gripforce.cli import calibrate, codegen, identify, plant, simulate, sweep
+from gripforce.cli import app, calibrate, codegen, identify, plant, simulate, sweep
 from gripforce.cli.common import EXIT_USAGE
 from gripforce.errors import ConfigError, ParameterError, UsageError
 
 __all__ = ["build_parser", "main"]
 
-_COMMANDS = (plant, simulate, sweep, identify, calibrate, codegen)
+_COMMANDS = (plant, simulate, sweep, identify, calibrate, codegen, app)
 
 
 def build_parser() -> argparse.ArgumentParser:

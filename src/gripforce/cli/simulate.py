@@ -11,12 +11,10 @@ from gripforce.cli.common import float_arg as _float
 from gripforce.errors import UsageError
 from gripforce.scenario import check_writable_dir
 
-__all__ = ["register"]
+__all__ = ["register", "scenario_of"]
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gripforce.simulate import simulate
-
+def _protocol_changes(args: argparse.Namespace) -> dict[str, Any]:
     changes: dict[str, Any] = {}
     if args.force is not None:
         if not (math.isfinite(args.force) and args.force > 0):
@@ -28,6 +26,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             changes[key] = getattr(args, flag)
     if args.keep_adapting:
         changes["adapt_during_force"] = True
+    return changes
+
+
+def scenario_of(args: argparse.Namespace) -> Any:
+    """The scenario that parsed ``gripforce simulate`` arguments describe (``--config``, then the flags)."""
+    return scenario_from_args(args, **_protocol_changes(args))
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from gripforce.simulate import simulate
+
+    changes = _protocol_changes(args)
     check_plot_path(args.plot)
     sc = scenario_from_args(args, **changes)
     out_dir = check_writable_dir(args.out) if args.out else None

@@ -47,8 +47,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
                        traces=out.trace)
 
 
-def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None = None, **changes: Any
-             ) -> SimulationResult:
+def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None = None, case_index: int = 0,
+             **changes: Any) -> SimulationResult:
     """Simulate one scenario with full traces.
 
     Parameters
@@ -58,13 +58,16 @@ def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None 
         workpiece).
     excitation : ndarray, optional
         A user-given identification input [V], one value per sample of the identification phase.
+    case_index : int
+        The noise stream is that of ``(sensor.seed, case_index)``, as case ``case_index`` of a batch or sweep
+        draws it (default 0: the scenario's own stream).
     **changes
         Scenario fields to replace, e.g. ``workpiece=HARD, controller="vss"``.
     """
     if scenario is not None and not isinstance(scenario, Scenario):
         raise ConfigError(f"simulate(scenario=...) must be a Scenario, got {type(scenario).__name__}")
     sc = (scenario or Scenario()).replace(**changes) if changes else (scenario or Scenario())
-    batch = simulate_batch([sc], n_traces=1, excitation=excitation)
+    batch = simulate_batch([sc], n_traces=1, excitation=excitation, case_index=np.array([case_index], dtype=np.int64))
     Ts = sc.sample_period_s
     tr = batch.traces[0]
     signals = {name: tr[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS)}

@@ -1,0 +1,188 @@
+"""The live plots: force against reference, the input as steps, the sliding variable, the estimates against the
+truth, and the armature current when the run traces it. They share one time axis.
+
+All drawn lines take their data from one source, so that a new result reaches the page as one message and each
+plot paints once: every line has its own pair of columns (``<key>_t``, ``<key>_y``) holding what its plot's
+pixels show of the visible window (:mod:`gripforce.app.decimate`), padded with NaN (which draws nothing) to a
+common length. Lines not drawn (estimates the estimator has not, the current the plant has not, the measured
+force when it equals the true one) read an empty source instead. A pan or zoom (Bokeh's ``RangesUpdate``)
+recomputes the data from the full trace kept here.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import numpy as np
+from bokeh.events import RangesUpdate
+from bokeh.models import ColumnDataSource, GlyphRenderer, Legend, Range1d, Span
+from bokeh.palettes import Category10_10
+from bokeh.plotting import figure
+
+from gripforce.app.decimate import m4_indices, window
+from gripforce.app.run import LiveRun
+
+__all__ = ["CURRENT_SIGNALS", "TIME_PLOT_TAG", "LivePlots"]
+
+TIME_PLOT_TAG = "gf-time-plot"
+"""Tag of every time plot (the page's script finds them by it to time their redraw)."""
+
+CURRENT_SIGNALS = ("i_a_A", "current_A")
+"""Trace columns taken as the armature current [A], first found wins. Today's engine traces the linear plant of
+spec §2, which has none; the plot appears when a run's trace has one."""
+
+_N_EST = 8  # at most 8 estimates: theta = (a1..a4, b1..b4)
+_TOOLS = "xpan,xwheel_zoom,box_zoom,reset,save"
+_MARGIN = 0.1  # data sent reaches this fraction of the visible span beyond either side (a short pan needs none)
+_FRAME = 90  # pixels of a plot's width outside its frame (axis, toolbar)
+
+
+class LivePlots:
+    """The time plots of the live view, ``width`` pixels wide."""
+
+    def __init__(self, width: int = 720) -> None:
+        self.width = width
+        self.x_range = Range1d(0.0, 1.0)
+        self._t = np.zeros(1)
+        self._y: dict[str, np.ndarray | None] = {}  # the full trace of each line (None: not drawn)
+        self._lines: dict[str, tuple[GlyphRenderer, GlyphRenderer]] = {}  # key -> (line, its legend's stand-in)
+        self.source = ColumnDataSource(data={})
+        # Lines not drawn take their (empty) columns from here: the page then skips them when new data arrive
+        self._idle = ColumnDataSource(data={})
+        self.force = self._figure("force [N]", 230, "gf-plot-force")
+        self.input = self._figure("input u [V]", 170, "gf-plot-input")
+        self.sliding = self._figure("sliding variable s [N]", 150, "gf-plot-sliding")
+        self.estimates = self._figure("estimate / truth", 170, "gf-plot-estimates")
+        self.current = self._figure("armature current [A]", 150, "gf-plot-current")
+        self._line(self.force, "y_meas", "measured", color="#9e9e9e", alpha=0.6, width=1)
+        self._line(self.force, "y_true", "force", color=Category10_10[0], width=1.6)
+        self._line(self.force, "y_ref", "reference", color="black", dash="dashed", width=1.2)
+        self._line(self.input, "u", "u (held)", color=Category10_10[1], width=1.2, step=True)
+        self.u_limits = [Span(location=v, dimension="width", line_color="#d62728", line_dash="dotted", line_width=1)
+                         for v in (24.0, -24.0)]
+        for s in self.u_limits:
+            self.input.add_layout(s)
+        self._line(self.sliding, "s", "s", color=Category10_10[2], width=1.2)
+        self.sliding.add_layout(Span(location=0.0, dimension="width", line_color="black", line_width=0.6))
+        self.estimates.add_layout(Span(location=1.0, dimension="width", line_color="black", line_dash="dashed",
+                                       line_width=1.2))
+        for i in range(_N_EST):
+            self._line(self.estimates, f"est{i}", f"est{i}", color=Category10_10[i], width=1.4)
+        self._line(self.current, "i", "current", color=Category10_10[4], width=1.2)
+        self.current.visible = False
+        self.estimates.visible = False
+        for f in self.figures:
+            f.xaxis.major_label_text_font_size = "9pt"
+        self.force.xaxis.visible = False  # the plots share their time axis: it is labelled below the input's
+        self.force.min_border_bottom = 4
+        empty = {f"{k}_{c}": np.zeros(0, dtype=np.float32) for k in self._y for c in "ty"}
+        self._idle.data = empty
+        self.source.data = dict(empty)
+        for f in self.figures:
+            f.on_event(RangesUpdate, self._ranges)
+
+    @property
+    def figures(self) -> list:
+        return [self.force, self.input, self.sliding, self.estimates, self.current]
+
+    def _figure(self, label: str, height: int, name: str):
+        f = figure(width=self.width, height=height, x_range=self.x_range, tools=_TOOLS, toolbar_location="right",
+                   name=name, tags=[TIME_PLOT_TAG], output_backend="canvas")
+        f.yaxis.axis_label = label
+        f.min_border_left = 60
+        f.add_layout(Legend(location="top_left", click_policy="hide", background_fill_alpha=0.6,
+                            label_text_font_size="9pt", spacing=0, padding=4), "center")
+        return f
+
+    def _line(self, fig, key: str, label: str, *, color: str, width: float, alpha: float = 1.0,
+              dash: str = "solid", step: bool = False) -> None:
+        """A line of ``fig`` from the columns of ``key``, and its legend entry.
+
+        The legend entry stands for an empty copy of the line, whose visibility the line follows: a legend
+        redraws itself whenever the data of a line it names change, which would be every update.
+        """
+        self._y[key] = None
+        kw = {"line_color": color, "line_width": width, "line_alpha": alpha, "line_dash": dash}
+        x, y = f"{key}_t", f"{key}_y"
+        draw = partial(fig.step, mode="after") if step else fig.line
+        line = draw(x, y, source=self._idle, **kw)
+        stand_in = draw(x=[math.nan], y=[math.nan], legend_label=label, **kw)  # one point: the legend draws its glyph
+        stand_in.js_link("visible", line, "visible")
+        self._lines[key] = (line, stand_in)
+
+    # --------------------------------------------------------------------------------------------- updates
+    def show(self, run: LiveRun) -> None:
+        """Draw a run; the visible window stays unless the run's duration changed."""
+        res = run.result
+        sig = res.signals
+        t = res.time_s
+        new_span = len(t) != len(self._t) or (len(t) > 1 and t[-1] != self._t[-1])
+        self._t = t
+        sensor = run.setting.scenario.sensor
+        exact = sensor.noise_std_N == 0.0 and sensor.quantization_N == 0.0 and sensor.delay_samples == 0
+        full: dict[str, np.ndarray | None] = {"y_meas": None if exact else sig["y_meas_N"], "y_true": sig["y_true_N"],
+                                              "y_ref": sig["y_ref_N"], "u": sig["u_V"], "s": sig["s_N"]}
+        est = run.estimates
+        items = self.estimates.legend[0].items
+        for i in range(_N_EST):
+            if i < len(est.names):
+                full[f"est{i}"] = sig[est.signals[i]] / est.truth[i]
+                text = f"{est.names[i]} (true {est.truth[i]:.4g})"
+                if getattr(items[i].label, "value", None) != text:
+                    items[i].label = {"value": text}
+            else:
+                full[f"est{i}"] = None
+        self.estimates.visible = bool(est.names)
+        cur = next((c for c in CURRENT_SIGNALS if c in sig), None)
+        full["i"] = sig[cur] if cur is not None else None
+        self.current.visible = cur is not None
+        u_max = run.setting.scenario.simulation.u_max_V
+        self.u_limits[0].location, self.u_limits[1].location = u_max, -u_max
+        end = float(t[-1]) if len(t) > 1 else 1.0
+        if new_span:
+            self.x_range.update(start=0.0, end=end, reset_start=0.0, reset_end=end)
+        # lines that stop being drawn leave the shared source before its columns go; new ones join after
+        for key, y in full.items():
+            if y is None:
+                self._attach(key, False)
+        self._y.update(full)
+        self._redraw(self.x_range.start, self.x_range.end)
+        for key, y in full.items():
+            if y is not None:
+                self._attach(key, True)
+
+    def _attach(self, key: str, on: bool) -> None:
+        line, stand_in = self._lines[key]
+        src = self.source if on else self._idle
+        if line.data_source is not src:
+            line.data_source = src
+        legend_item = next((it for f in self.figures for it in f.legend[0].items if stand_in in it.renderers), None)
+        if legend_item is not None and legend_item.visible != on:
+            legend_item.visible = on
+
+    def _ranges(self, event: RangesUpdate) -> None:
+        if event.x0 is not None and event.x1 is not None:
+            self._redraw(float(event.x0), float(event.x1))
+
+    def _redraw(self, t0: float, t1: float) -> None:
+        """Send the drawn lines' samples over the window around ``[t0, t1]``, padded with NaN to one length."""
+        i0, i1 = window(self._t, t0, t1, _MARGIN)
+        # about one bucket per pixel column of the plot over the window, which reaches beyond the visible span
+        n_buckets = int((self.width - _FRAME) * (1.0 + 2.0 * _MARGIN))
+        picked = {key: m4_indices(y, i0, i1, n_buckets) for key, y in self._y.items() if y is not None}
+        n = max((idx.size for idx in picked.values()), default=0)
+        cols = {}
+        for key, idx in picked.items():
+            tt = np.full(n, np.nan, dtype=np.float32)
+            yy = np.full(n, np.nan, dtype=np.float32)
+            # float32 halves the message; at most 1e6 samples of 1 us, that is 0.12 sample of time resolution
+            tt[:idx.size] = self._t[idx]
+            yy[:idx.size] = self._y[key][idx]
+            cols[f"{key}_t"], cols[f"{key}_y"] = tt, yy
+        self.source.data = cols
+
+    def points_sent(self) -> int:
+        """Samples sent in the last update (the source's length times its lines)."""
+        n = len(next(iter(self.source.data.values()), ()))
+        return n * (len(self.source.data) // 2)
