@@ -255,8 +255,7 @@ def test_every_simulate_controller_generates(tmp_path, capsys):
     """``gripforce codegen --controller NAME`` works for every name ``gripforce simulate --help`` offers."""
     from gripforce.cli import main
 
-    with pytest.raises(SystemExit):
-        main(["simulate", "--help"])
+    assert main(["simulate", "--help"]) == 0  # help is a success, returned like every other exit status
     help_text = " ".join(capsys.readouterr().out.split())
     offered = [n for n in controller_names() if f"{n}:" in help_text]
     assert offered == list(controller_names())

@@ -228,8 +228,8 @@ def test_run_case_takes_strided_and_read_only_arrays() -> None:
     read_only_u = pa.u_open.copy()
     read_only_u.flags.writeable = False
     b0 = pack_batch([sc], pa)
-    strided_Ad = np.repeat(b0.Ad, 2, axis=0)[::2]
-    for arrays in ({"shape": strided_shape}, {"u_open": read_only_u}, {"Ad": strided_Ad}):
+    strided_plant = np.repeat(b0.plant, 2)[::2]  # the plant records, every other element of a buffer
+    for arrays in ({"shape": strided_shape}, {"u_open": read_only_u}, {"plant": strided_plant}):
         trace, metrics = run(**arrays)
         np.testing.assert_array_equal(trace, ref_trace)
         np.testing.assert_array_equal(metrics, ref_metrics)

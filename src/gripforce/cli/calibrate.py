@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from typing import Any
 
+from gripforce.cli.common import add_log_flags, log, print_json
 from gripforce.cli.common import float_arg as _float
-from gripforce.cli.common import print_json
 from gripforce.errors import UsageError
 
 __all__ = ["register"]
@@ -80,7 +79,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     if args.out:
         write_gripper_toml(res, args.out)
     if not res.converged:
-        print(f"gripforce calibrate: warning: not converged: {res.converged_reason}", file=sys.stderr)
+        log.warning("not converged: %s", res.converged_reason)
     summary = res.summary()
     if args.out:
         summary["out"] = args.out
@@ -126,6 +125,7 @@ def register(sub: Any) -> None:
                    help="allowed relative deviation of a sampling interval from Ts (default 1e-3)")
     p.add_argument("--out", metavar="FILE.toml", help="write the calibrated gripper as a scenario TOML")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_log_flags(p)
     g = p.add_argument_group("excitation (instead of fitting)")
     g.add_argument("--write-excitation", metavar="FILE", help="write the recommended input, one value per line")
     g.add_argument("--experiment", choices=("contact", "free"), default="contact",

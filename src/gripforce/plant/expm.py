@@ -142,8 +142,10 @@ _calls = 0
 
 def _plain(fn: object) -> object:
     """``fn``'s source as plain Python, calling its compiled helpers' sources as plain Python too."""
+    if not hasattr(fn, "py_func"):  # NUMBA_DISABLE_JIT=1: numba.njit returned the plain function itself
+        return fn
     helpers = {name: f.py_func for name, f in globals().items() if hasattr(f, "py_func") and name != "_expm"}
-    return types.FunctionType(fn.py_func.__code__, {**globals(), **helpers})  # type: ignore[attr-defined]
+    return types.FunctionType(fn.py_func.__code__, {**globals(), **helpers})
 
 
 _expm_plain = _plain(_expm)

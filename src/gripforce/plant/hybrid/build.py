@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from gripforce.errors import ConfigError, ParameterError
 from gripforce.params import Gripper, Workpiece, check_value
@@ -35,9 +34,34 @@ def _meta(unit: str, lo_open: bool) -> dict[str, object]:
 
 
 def _balanced_norm(A: np.ndarray) -> float:
-    if not np.any(A):
+    """The 1-norm of ``D^-1 A D`` for the diagonal ``D`` of powers of 2 that balances ``A``.
+
+    Osborne's iteration, as LAPACK's ``gebal`` scales (without its permutations): each row and column pair is
+    rescaled by a power of 2 until their off-diagonal norms agree within a factor 0.95. The plant's states mix
+    metres, m/s and amperes, so the raw norm overstates ``|A h|`` by orders of magnitude and would ask for
+    needless halvings; balancing is a similarity, so ``exp(A h)`` is unchanged and only the level count uses it.
+    """
+    B = np.array(A, dtype=float)
+    if not np.any(B):
         return 0.0
-    B, _ = scipy.linalg.matrix_balance(A, permute=True)
+    n = B.shape[0]
+    converged = False
+    while not converged:
+        converged = True
+        for i in range(n):
+            c = float(np.abs(B[:, i]).sum() - abs(B[i, i]))
+            r = float(np.abs(B[i, :]).sum() - abs(B[i, i]))
+            if c == 0.0 or r == 0.0:
+                continue
+            f = 1.0
+            while c < r / 2.0:
+                c, r, f = c * 2.0, r / 2.0, f * 2.0
+            while c >= r * 2.0:
+                c, r, f = c / 2.0, r * 2.0, f / 2.0
+            if (c + r) < 0.95 * (float(np.abs(B[:, i]).sum() + np.abs(B[i, :]).sum()) - 2.0 * abs(B[i, i])):
+                converged = False
+                B[:, i] *= f
+                B[i, :] /= f
     return float(np.abs(B).sum(axis=0).max())
 
 
