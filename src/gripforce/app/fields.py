@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gripforce.errors import ConfigError
-from gripforce.params import Params, _domain_text
+from gripforce.params import MAX_MAGNITUDE, MIN_MAGNITUDE, Params, _domain_text
 from gripforce.scenario import Scenario, replace_checked
 
 __all__ = ["R20", "Field", "Section", "SliderScale", "apply_value", "format_value", "parse_text", "sections",
@@ -248,27 +248,29 @@ def _inside(meta: Mapping[str, Any], v: float) -> bool:
     lo, hi = meta["lo"], meta["hi"]
     above_lo = v > lo if meta["lo_open"] else v >= lo
     below_hi = v < hi if meta["hi_open"] else v <= hi
-    return above_lo and below_hi
+    return above_lo and below_hi and (v == 0.0 or MIN_MAGNITUDE <= abs(v) <= MAX_MAGNITUDE)
 
 
 def slider_scale(fld: Field, value: Any, decades: int = 2) -> SliderScale | None:
     """The slider for ``fld`` around ``value``, or None where no scale follows from the field.
 
-    A field bounded on both sides gets a linear slider over its domain; a positive field unbounded above gets a
-    logarithmic one over ``decades`` decades either side of ``value``. Other fields (zero, signed, integer,
-    bool, choice) are typed.
+    A positive field whose domain spans more than two decades (every gain and physical quantity: their domains
+    reach the magnitude band's 1e12) gets a logarithmic slider over ``decades`` decades either side of
+    ``value``; a field bounded on both sides within two decades (a forgetting factor in (0, 1]) a linear one
+    over its domain. Other fields (zero or signed values of wide domains, integers, flags, choices) are typed.
     """
     if fld.kind != "float" or not isinstance(value, float) or not math.isfinite(value):
         return None
     meta = fld.meta
-    lo, hi = float(meta["lo"]), float(meta["hi"])
-    if math.isfinite(lo) and math.isfinite(hi):
+    lo, hi = float(meta["lo"]), min(float(meta["hi"]), MAX_MAGNITUDE)
+    wide = hi / max(abs(lo), MIN_MAGNITUDE) > 100.0
+    if lo >= 0.0 and value > 0.0 and wide:
+        exp0 = round(math.log10(value)) - decades
+        probe = SliderScale("log", 0, 40 * decades, exp0=exp0)
+        ps = [p for p in range(probe.end + 1) if _inside(meta, probe.value(p))]
+        return SliderScale("log", ps[0], ps[-1], exp0=exp0) if ps else None
+    if not wide and math.isfinite(lo) and hi > lo:
         steps = 100
         ps = [p for p in range(steps + 1) if _inside(meta, lo + (hi - lo) * p / steps)]
         return SliderScale("linear", ps[0], ps[-1], lo=lo, hi=hi, steps=steps) if ps else None
-    if lo < 0 or value <= 0 or math.isfinite(hi):
-        return None
-    exp0 = round(math.log10(value)) - decades
-    probe = SliderScale("log", 0, 40 * decades, exp0=exp0)
-    ps = [p for p in range(probe.end + 1) if _inside(meta, probe.value(p))]
-    return SliderScale("log", ps[0], ps[-1], exp0=exp0) if ps else None
+    return None

@@ -332,15 +332,21 @@ class Session:
         elif st.origin:
             origin = f"from {html.escape(st.origin)}, changed"
         self._gen += 1
-        texts = self._export(st)
-        # the plots first (one message: the page's timer runs from its arrival to the paint), then the texts
+        # The plots leave first, in a message of their own: the texts (the export parses a command line) follow
+        # on the next tick, so that their work does not delay the redraw.
         self.plots.show(run)
         n = len(run.result.time_s)
         server_ms = (time.perf_counter() - t0 - run.compute_s) * 1e3
         status = self._status_text(
             st, f"<span class='gf-compute'>engine {run.compute_s * 1e3:.1f} ms for {n} samples · "
                 f"server {server_ms:.1f} ms · {self.plots.points_sent()} points sent</span>")
-        self._publish(status=status, metrics=metrics_html(run), origin=origin, gen=self._gen, **texts)
+        self.doc.add_next_tick_callback(partial(self._texts, run, status, origin, self._gen))
+
+    def _texts(self, run: LiveRun, status: str, origin: str, gen: int) -> None:
+        """Publish the texts of the drawn run (unless a newer one was drawn meanwhile)."""
+        if gen == self._gen:
+            self._publish(status=status, metrics=metrics_html(run), origin=origin, gen=gen,
+                          **self._export(run.setting))
 
     # ------------------------------------------------------------------------------------------ the sweep
     _sweep_setting: Setting | None = None

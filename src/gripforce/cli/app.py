@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from gripforce.cli.common import add_log_flags
 from gripforce.errors import UsageError
 
 __all__ = ["register"]
@@ -26,8 +27,11 @@ def _cmd_app(args: argparse.Namespace) -> int:
     except ModuleNotFoundError:
         raise UsageError("the page needs Bokeh: install it with: pip install 'gripforce[app]'") from None
     from gripforce.app.server import serve
+    from gripforce.safeio import check_path_text
 
-    serve(host=args.host, port=args.port, config=args.config, sweep=args.sweep)
+    config = check_path_text(args.config, "--config") if args.config is not None else None
+    sweep = check_path_text(args.sweep, "--sweep") if args.sweep is not None else None
+    serve(host=args.host, port=args.port, config=config, sweep=sweep)
     return 0
 
 
@@ -42,4 +46,5 @@ def register(sub: Any) -> None:
     p.add_argument("--config", metavar="FILE", help="the scenario TOML file the page starts from")
     p.add_argument("--sweep", metavar="DIR", help="a sweep's output directory (gripforce sweep --out) to open in the "
                                                  "robustness view")
+    add_log_flags(p)
     p.set_defaults(func=_cmd_app)
