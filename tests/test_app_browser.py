@@ -29,8 +29,13 @@ import pytest
 
 from _cli import run
 
-pytest.importorskip("bokeh")
-playwright_api = pytest.importorskip("playwright.sync_api")
+REQUIRED = os.environ.get("GRIPFORCE_REQUIRE_BROWSER") == "1"
+if REQUIRED:  # CI: a missing piece is a failure, not a skip
+    import bokeh  # noqa: F401
+    import playwright.sync_api as playwright_api
+else:
+    pytest.importorskip("bokeh")
+    playwright_api = pytest.importorskip("playwright.sync_api")
 
 CHROMIUM = Path(os.environ.get("GRIPFORCE_CHROMIUM", "/usr/bin/chromium"))
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -40,7 +45,7 @@ SWEEP = ["--k-w", "200:2000:3", "--b-w", "50:500:3", "--controller", "vss-ao,pi"
          "--seed", "3", "--set", "protocol.identification_s=0.2", "--set", "protocol.force_phase_s=0.2"]
 
 if not CHROMIUM.is_file():
-    if os.environ.get("GRIPFORCE_REQUIRE_BROWSER") == "1":
+    if REQUIRED:
         raise RuntimeError(f"GRIPFORCE_REQUIRE_BROWSER=1 but there is no {CHROMIUM} (apt-get install chromium)")
     pytest.skip(f"no {CHROMIUM} (apt-get install chromium chromium-driver)", allow_module_level=True)
 

@@ -21,7 +21,8 @@ PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 PROJECT = PYPROJECT["project"]
 # import name -> distribution that provides it; a new third-party import must be added here and declared
 DIST_OF = {"numpy": "numpy", "numba": "numba", "pandas": "pandas", "pyarrow": "pyarrow", "matplotlib": "matplotlib",
-           "control": "control", "distributed": "dask", "scipy": "scipy", "mujoco": "mujoco"}
+           "control": "control", "distributed": "dask", "scipy": "scipy", "mujoco": "mujoco",
+           "bokeh": "bokeh", "tornado": "tornado"}
 
 
 def _name(req: str) -> str:
