@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from functools import partial
+from typing import Any
 
 import numpy as np
 from bokeh.events import RangesUpdate
@@ -46,7 +47,7 @@ class LivePlots:
         self.x_range = Range1d(0.0, 1.0)
         self._t = np.zeros(1)
         self._y: dict[str, np.ndarray | None] = {}  # the full trace of each line (None: not drawn)
-        self._lines: dict[str, tuple[GlyphRenderer, GlyphRenderer]] = {}  # key -> (line, its legend's stand-in)
+        self._lines: dict[str, tuple[GlyphRenderer, Any]] = {}  # key -> (line, its legend item)
         self.source = ColumnDataSource(data={})
         # Lines not drawn take their (empty) columns from here: the page then skips them when new data arrive
         self._idle = ColumnDataSource(data={})
@@ -109,7 +110,9 @@ class LivePlots:
         line = draw(x, y, source=self._idle, **kw)
         stand_in = draw(x=[math.nan], y=[math.nan], legend_label=label, **kw)  # one point: the legend draws its glyph
         stand_in.js_link("visible", line, "visible")
-        self._lines[key] = (line, stand_in)
+        # found once: Figure.legend scans the figure's renderers on every access
+        item = next(it for it in fig.legend[0].items if stand_in in it.renderers)
+        self._lines[key] = (line, item)
 
     # --------------------------------------------------------------------------------------------- updates
     def show(self, run: LiveRun) -> None:
@@ -124,13 +127,13 @@ class LivePlots:
         full: dict[str, np.ndarray | None] = {"y_meas": None if exact else sig["y_meas_N"], "y_true": sig["y_true_N"],
                                               "y_ref": sig["y_ref_N"], "u": sig["u_V"], "s": sig["s_N"]}
         est = run.estimates
-        items = self.estimates.legend[0].items
         for i in range(_N_EST):
             if i < len(est.names):
                 full[f"est{i}"] = sig[est.signals[i]] / est.truth[i]
                 text = f"{est.names[i]} (true {est.truth[i]:.4g})"
-                if getattr(items[i].label, "value", None) != text:
-                    items[i].label = {"value": text}
+                item = self._lines[f"est{i}"][1]
+                if getattr(item.label, "value", None) != text:
+                    item.label = {"value": text}
             else:
                 full[f"est{i}"] = None
         self.estimates.visible = bool(est.names)
@@ -153,12 +156,11 @@ class LivePlots:
                 self._attach(key, True)
 
     def _attach(self, key: str, on: bool) -> None:
-        line, stand_in = self._lines[key]
+        line, legend_item = self._lines[key]
         src = self.source if on else self._idle
         if line.data_source is not src:
             line.data_source = src
-        legend_item = next((it for f in self.figures for it in f.legend[0].items if stand_in in it.renderers), None)
-        if legend_item is not None and legend_item.visible != on:
+        if legend_item.visible != on:
             legend_item.visible = on
 
     def _ranges(self, event: RangesUpdate) -> None:

@@ -62,6 +62,7 @@ class FieldControl:
         tip = fld.doc + (f"; valid: {fld.domain}" if fld.domain else "")
         self.message = Div(text="", visible=False, styles=_ERROR_STYLE, width=width - 10,
                            css_classes=["gf-message"])
+        self._shown_message: str | None = None  # what the message line shows (reading the model costs more)
         cls = [css_name(fld.path)]
         if fld.kind == "choice":
             self.select = Select(title=fld.label, value=str(value), options=list(fld.choices), width=width - 20,
@@ -143,7 +144,10 @@ class FieldControl:
 
     def refused(self, message: str | None) -> None:
         """Show why the entered value was refused (None: clear)."""
-        self.message.update(text=message or "", visible=bool(message))
+        message = message or None
+        if message != self._shown_message:  # an unchanged line sends nothing
+            self._shown_message = message
+            self.message.update(text=message or "", visible=bool(message))
 
 
 def section_controls(sec: Section, values: dict[str, Any], on_value: OnValue, width: int = 380
