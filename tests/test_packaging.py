@@ -22,7 +22,7 @@ PROJECT = PYPROJECT["project"]
 # import name -> distribution that provides it; a new third-party import must be added here and declared
 DIST_OF = {"numpy": "numpy", "numba": "numba", "pandas": "pandas", "pyarrow": "pyarrow", "matplotlib": "matplotlib",
            "control": "control", "distributed": "dask", "scipy": "scipy", "mujoco": "mujoco",
-           "bokeh": "bokeh", "tornado": "tornado"}
+           "bokeh": "bokeh", "tornado": "tornado", "tqdm": "tqdm", "argcomplete": "argcomplete"}
 
 
 def _name(req: str) -> str:
