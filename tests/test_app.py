@@ -95,10 +95,11 @@ def test_a_new_section_gets_controls_and_checks_without_editing_the_page():
 def test_a_refused_value_has_the_clis_message(path, cli_path, text):
     from gripforce.app.fields import field_of, parse_text
 
-    sc = Scenario()
+    sc = Scenario(controller="vss-ao")
     with pytest.raises(ParameterError) as exc:
         apply_value(sc, path, parse_text(field_of(sc, path), text))
-    line = assert_usage_error(run(["simulate", "--set", f"{cli_path}={text}"]), cli_path.split(".")[-1])
+    argv = ["simulate", "--controller", "vss-ao", "--set", f"{cli_path}={text}"]
+    line = assert_usage_error(run(argv), cli_path.split(".")[-1])
     assert line == f"gripforce simulate: error: {exc.value}"
 
 
@@ -204,7 +205,7 @@ def test_flags_reproduce_the_setting():
 
 
 def test_a_gain_is_exported_through_the_scenario_file(tmp_path, monkeypatch):
-    sc = apply_value(_short(Scenario()), "controller.vss-ao.c", 31.5)
+    sc = apply_value(_short(Scenario(controller="vss-ao")), "controller.vss-ao.c", 31.5)
     st = Setting(sc)
     argv = simulate_argv(sc)
     assert argv == ["gripforce", "simulate", "--config", EXPORT_NAME]
