@@ -15,6 +15,7 @@ Chromium is Debian's ``/usr/bin/chromium`` (``.ci/run`` installs it). Without it
 from __future__ import annotations
 
 import ast
+import dataclasses
 import json
 import math
 import os
@@ -142,6 +143,15 @@ def test_live_view_in_chromium(browser, tmp_path):
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(server.url)
         page.locator(".gf-metrics-box td.gf-value[data-metric]").first.wait_for(timeout=60000)
+        # every section's controls come up when picked (the controller's gains, generated from its config)
+        from gripforce.scenario import Scenario
+
+        sc = Scenario()
+        gains = [f.name for f in dataclasses.fields(sc.controller_config) if "lo" in f.metadata]
+        page.locator(".gf-section-pick button", has_text="controller").click()
+        for name in gains:
+            page.locator(f".gf-field-controller-{sc.controller}-{name} input").wait_for(timeout=20000)
+        page.locator(".gf-section-pick button", has_text="workpiece").click()
         k_css = ".gf-field-workpiece-k_w"
         page.locator(f"{k_css} .noUi-handle").wait_for()
 

@@ -21,7 +21,7 @@ from typing import Any
 from bokeh.document import Document
 from bokeh.events import DocumentReady
 from bokeh.layouts import column, row
-from bokeh.models import Button, ColumnDataSource, Div, InlineStyleSheet, Select, TabPanel, Tabs
+from bokeh.models import Button, ColumnDataSource, Div, InlineStyleSheet, RadioButtonGroup, Select, TabPanel, Tabs
 
 from gripforce import registry
 from gripforce.app.fields import Field, Section, apply_value, current_value, sections
@@ -45,6 +45,7 @@ _ERROR = {"color": "#b00020"}
 _CONTROLS_W = 400
 _PLOTS_W = 720
 _SIDE_W = 360
+_PICK_CSS = ".bk-btn { padding: 4px 4px; font-size: 12px; }"  # seven sections in the controls' width
 _SLOTS = ("status", "metrics", "origin", "command", "toml")
 
 
@@ -101,7 +102,7 @@ class Session:
             "status": Div(width=_PLOTS_W, height=40, css_classes=["gf-status"]),
             "metrics": Div(width=_SIDE_W, height=300, css_classes=["gf-metrics-box"]),
             "origin": Div(width=_SIDE_W, height=36, css_classes=["gf-origin"], styles={"font-size": "12px"}),
-            "command": Div(width=_SIDE_W, height=64, css_classes=["gf-command"], styles=mono),
+            "command": Div(width=_SIDE_W, height=120, css_classes=["gf-command"], styles=mono),
             "toml": Div(width=_SIDE_W, height=300, css_classes=["gf-toml"],
                         styles={"overflow-y": "auto", "font-size": "11px", "border": "1px solid #ddd"}),
         }
@@ -112,18 +113,22 @@ class Session:
         doc.js_on_event(DocumentReady, on_load)
         self.download = Button(label=f"Download {EXPORT_NAME}", width=_SIDE_W - 20, css_classes=["gf-download"])
         self.download.js_on_click(download_script(self.info, EXPORT_NAME))
-        self.section_tabs = Tabs(tabs=[], width=_CONTROLS_W, css_classes=["gf-sections"],
-                                 stylesheets=[InlineStyleSheet(css=".bk-tab { padding: 4px 5px; font-size: 12px; }")])
+        # The section picker and the one box that holds the picked section's controls. (A Tabs whose panel's
+        # child is replaced later shows an empty panel in Bokeh 3.9; a column's children are replaced reliably.)
+        self.section_pick = RadioButtonGroup(labels=[], active=0, width=_CONTROLS_W, css_classes=["gf-section-pick"],
+                                             stylesheets=[InlineStyleSheet(css=_PICK_CSS)])
+        self.section_box = column(children=[], width=_CONTROLS_W, css_classes=["gf-sections"])
         self._section_keys: list[tuple[str, tuple[str, ...]]] = []
         self._sections: tuple[Section, ...] = ()
         self._built: str | None = None
         self._build_sections()
-        self.section_tabs.on_change("active", lambda attr, old, new: self._fill(new))
+        self.section_pick.on_change("active", lambda attr, old, new: self._fill(new))
         sl = self.slots
         side = column(Div(text="<b>metrics</b> (force phase)"), sl["metrics"], sl["origin"],
                       Div(text="<b>export</b>: the equivalent command line"), sl["command"], self.download,
                       sl["toml"], width=_SIDE_W)
-        live = row(self.section_tabs, column(sl["status"], self.redraw, *self.plots.figures), side)
+        controls = column(self.section_pick, self.section_box, width=_CONTROLS_W)
+        live = row(controls, column(sl["status"], self.redraw, *self.plots.figures), side)
         self.robust = RobustView(self.open_case, cfg.sweep)
         self.tabs = Tabs(tabs=[TabPanel(child=live, title="Live"), TabPanel(child=self.robust.layout,
                                                                             title="Robustness")])
@@ -133,39 +138,33 @@ class Session:
 
     # ------------------------------------------------------------------------------------------- controls
     def _build_sections(self) -> None:
-        """Make one tab per section (anew when the sections changed: another controller or estimator) and fill
-        the active one.
+        """Name one button per section (anew when the sections changed: another controller or estimator) and
+        fill the box with the picked one's controls.
 
-        Only the active tab holds controls; the others are empty until chosen. Every control is several elements
-        of the page, and the browser's style and layout work grows with their number (with all sections built,
-        each update of the page took several times longer).
+        Only the picked section has controls on the page. Every control is several elements of the page, and the
+        browser's style and layout work grows with their number (with all sections built, each update of the page
+        took several times longer).
         """
         secs = sections(self.setting.scenario)
         keys = [(s.key, tuple(f.path for f in s.fields)) for s in secs]
         if keys != self._section_keys:
-            active = self.section_tabs.active
             self._sections = secs
             self._section_keys = keys
             self._built = None
-            self.section_tabs.tabs = [TabPanel(child=self._placeholder(), title=s.key) for s in secs]
-            self.section_tabs.active = min(active, len(secs) - 1)
-        self._fill(self.section_tabs.active)
-
-    @staticmethod
-    def _placeholder() -> Div:
-        return Div(text="", width=_CONTROLS_W, height=10)
+            labels = [s.key for s in secs]
+            if list(self.section_pick.labels) != labels:
+                active = min(self.section_pick.active or 0, len(secs) - 1)
+                self.section_pick.update(labels=labels, active=active)
+        self._fill(self.section_pick.active or 0)
 
     def _fill(self, index: int) -> None:
-        """Build the controls of tab ``index``, emptying the tab that had them."""
+        """Put the controls of section ``index`` into the box (built anew: they show the current setting)."""
         key = self._section_keys[index][0]
         if self._built == key:
             return
-        for i, tab in enumerate(self.section_tabs.tabs):
-            if i != index and self._section_keys[i][0] == self._built:
-                tab.child = self._placeholder()
         self.controls = {}
         self._algo_msg = {}
-        self.section_tabs.tabs[index].child = self._section(self._sections[index])
+        self.section_box.children = [self._section(self._sections[index])]
         self._built = key
 
     def _section(self, sec: Section) -> Any:
