@@ -20,13 +20,13 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from gripforce import __version__
-from gripforce.cli import calibrate, codegen, identify, plant, simulate, sweep
+from gripforce.cli import app, calibrate, codegen, identify, plant, simulate, sweep
 from gripforce.cli.common import EXIT_USAGE
 from gripforce.errors import REPR_CHARS, ConfigError, ParameterError, UsageError, short_repr
 
 __all__ = ["build_parser", "main"]
 
-_COMMANDS = (plant, simulate, sweep, identify, calibrate, codegen)
+_COMMANDS = (plant, simulate, sweep, identify, calibrate, codegen, app)
 _MAX_MESSAGE = 1000  # a message longer than this is cut in the middle (values in it are cut already)
 _QUOTED = re.compile("'([^']{" + str(REPR_CHARS - 1) + ",})'")
 

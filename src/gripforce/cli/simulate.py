@@ -22,13 +22,10 @@ from gripforce.cli.plant_flags import add_plant_flags
 from gripforce.errors import UsageError
 from gripforce.safeio import check_output_dir
 
-__all__ = ["register"]
+__all__ = ["register", "scenario_of"]
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from gripforce.cli.plant_flags import plant_from_args
-    from gripforce.cosim.batch import simulate_on
-
+def _protocol_changes(args: argparse.Namespace) -> dict[str, Any]:
     changes: dict[str, Any] = {}
     if args.force is not None:
         if not (math.isfinite(args.force) and args.force > 0):
@@ -40,6 +37,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             changes[key] = getattr(args, flag)
     if args.keep_adapting:
         changes["adapt_during_force"] = True
+    return changes
+
+
+def scenario_of(args: argparse.Namespace) -> Any:
+    """The scenario that parsed ``gripforce simulate`` arguments describe (``--config``, then the flags)."""
+    return apply_grasp_flags(args, scenario_from_args(args, **_protocol_changes(args)))[0]
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from gripforce.cli.plant_flags import plant_from_args
+    from gripforce.cosim.batch import simulate_on
+
+    changes = _protocol_changes(args)
     check_plot_path(args.plot)
     sc, _ = apply_grasp_flags(args, scenario_from_args(args, **changes))
     plant = plant_from_args(args)
