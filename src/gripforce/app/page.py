@@ -63,7 +63,7 @@ class AppConfig:
 def metrics_html(run: LiveRun) -> str:
     """The metrics table; each value cell carries its exact value in ``data-value`` (``repr`` of the float)."""
     res = run.result
-    rows = [("termination", res.termination, "", None)]
+    rows: list[tuple[str, str, str, float | None]] = [("termination", res.termination, "", None)]
     rows += [(k, f"{v:.6g}", METRIC_UNITS.get(k, ""), v) for k, v in res.metrics.items()]
     units = {"k_w": "N/m", "b_w": "N·s/m", "m_w": "kg"}
     for k, v in res.identified.items():

@@ -172,7 +172,8 @@ class LivePlots:
         i0, i1 = window(self._t, t0, t1, _MARGIN)
         # about one bucket per pixel column of the plot over the window, which reaches beyond the visible span
         n_buckets = int((self.width - _FRAME) * (1.0 + 2.0 * _MARGIN))
-        picked = {key: m4_indices(y, i0, i1, n_buckets) for key, y in self._y.items() if y is not None}
+        ys = {key: y for key, y in self._y.items() if y is not None}
+        picked = {key: m4_indices(y, i0, i1, n_buckets) for key, y in ys.items()}
         n = max((idx.size for idx in picked.values()), default=0)
         cols = {}
         for key, idx in picked.items():
@@ -180,7 +181,7 @@ class LivePlots:
             yy = np.full(n, np.nan, dtype=np.float32)
             # float32 halves the message; at most 1e6 samples of 1 us, that is 0.12 sample of time resolution
             tt[:idx.size] = self._t[idx]
-            yy[:idx.size] = self._y[key][idx]
+            yy[:idx.size] = ys[key][idx]
             cols[f"{key}_t"], cols[f"{key}_y"] = tt, yy
         self.source.data = cols
 

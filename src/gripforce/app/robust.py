@@ -123,8 +123,7 @@ class RobustView:
                    x_axis_label="k_w [N/m]", y_axis_label="b_w [N·s/m]")
         if p.grid:
             ke, be = _edges(p.k), _edges(p.b)
-            jj, ii = np.meshgrid(np.arange(p.k.size), np.arange(p.b.size))
-            jj, ii = jj.ravel(), ii.ravel()
+            jj, ii = (a.ravel() for a in np.meshgrid(np.arange(p.k.size), np.arange(p.b.size)))
             src = ColumnDataSource(data={"left": ke[jj], "right": ke[jj + 1], "bottom": be[ii], "top": be[ii + 1],
                                          "k": p.k[jj], "b": p.b[ii], "v": p.value.ravel(),
                                          "case": p.case.ravel()})
