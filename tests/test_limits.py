@@ -59,17 +59,29 @@ def test_box_lies_in_the_workpiece_domains():
 
 
 def test_extreme_corners_of_the_domains_simulate_without_error():
-    """Every combination of the extreme workpiece values with the extreme sensor stiffness packs and runs: the
-    domains were chosen so that the plant stays invertible and its discretisation computable."""
+    """Every combination of the extreme workpiece values with the extreme sensor stiffness packs and runs on the
+    linear plant: the domains were chosen so that the plant stays invertible and its discretisation computable.
+    The hybrid plant (the default) locates events on dyadic sub-steps of Ts, so the stiffest and lightest corners
+    need a shorter Ts: it either runs or refuses with the sample period's valid range and the way out."""
+    ran = refused = 0
     for k_w in (1e-3, 1e9):
         for m_w in (1e-6, 1e3):
             for b_w in (0.0, 1e6):
                 for k_s in (1e-12, 1e9):
-                    sc = Scenario(protocol=TINY, workpiece=Workpiece(k_w=k_w, m_w=m_w, b_w=b_w),
-                                  gripper=Gripper(k_s=k_s))
-                    res = simulate(scenario=sc)
-                    assert res.termination in ("completed", "diverged", "force_limit", "saturated",
-                                               "estimator_diverged")
+                    for plant in ("linear", "hybrid"):
+                        sc = Scenario(protocol=TINY, workpiece=Workpiece(k_w=k_w, m_w=m_w, b_w=b_w),
+                                      gripper=Gripper(k_s=k_s), simulation=SimulationConfig(plant=plant))
+                        try:
+                            res = simulate(scenario=sc)
+                        except ParameterError as exc:
+                            assert plant == "hybrid", exc
+                            assert exc.field == "hybrid.sample_period_s" and "simulation.plant = 'linear'" in str(exc)
+                            refused += 1
+                            continue
+                        ran += 1
+                        assert res.termination in ("completed", "diverged", "force_limit", "saturated",
+                                                   "estimator_diverged")
+    assert ran >= 16 and ran + refused == 32  # every linear corner ran
 
 
 # ------------------------------------------------------------------------------------------- sizes

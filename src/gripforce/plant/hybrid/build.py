@@ -118,7 +118,9 @@ def build(gripper: Gripper, workpiece: Workpiece, gap_m: float, sample_period_s:
     if n_lev > L_MAX:
         ts_max = _THETA * 2.0**L_MAX / rho
         raise ParameterError("hybrid.sample_period_s", Ts, f"(0, {ts_max:.3g}] s for this gripper and workpiece",
-                             f"the fastest mode needs |A h| <= {_THETA} within {L_MAX} halvings of Ts")
+                             f"the fastest mode needs |A h| <= {_THETA} within {L_MAX} halvings of Ts; use a shorter "
+                             "sample period, or simulation.plant = 'linear' (spec §2, always in contact), whose "
+                             "exact discretisation has no such limit")
     p["n_lev"] = n_lev
     h = Ts / 2.0 ** np.arange(N_LEV)
     p["h"] = h
