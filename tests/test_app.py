@@ -59,29 +59,41 @@ def test_sections_are_the_scenarios_dataclasses_and_the_registrys_configs(contro
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class _Grasp(Params):
-    """A section the page has never seen (as the grasp protocol will add)."""
+class _Fixture(Params):
+    """A section the page has never seen (as a new scenario section would add)."""
 
-    section = "grasp"
-    gap_m: float = param(0.002, "m", lo=0.0, lo_open=False, hi=0.1, doc="initial finger gap")
+    section = "fixture"
+    clamp_width_m: float = param(0.002, "m", lo=0.0, lo_open=False, hi=0.1, doc="width of the clamping fixture")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class _WithGrasp(Scenario):
-    grasp: _Grasp = dataclasses.field(default_factory=_Grasp)
+class _WithFixture(Scenario):
+    fixture: _Fixture = dataclasses.field(default_factory=_Fixture)
 
 
 def test_a_new_section_gets_controls_and_checks_without_editing_the_page():
-    sc = _WithGrasp()
-    (grasp,) = [s for s in sections(sc) if s.key == "grasp"]
-    (gap,) = grasp.fields
-    assert (gap.path, gap.unit, gap.doc) == ("grasp.gap_m", "m", "initial finger gap")
-    assert apply_value(sc, "grasp.gap_m", 0.004).grasp.gap_m == 0.004
+    sc = _WithFixture()
+    (fixture,) = [s for s in sections(sc) if s.key == "fixture"]
+    (width,) = fixture.fields
+    assert (width.path, width.unit, width.doc) == ("fixture.clamp_width_m", "m", "width of the clamping fixture")
+    assert apply_value(sc, "fixture.clamp_width_m", 0.004).fixture.clamp_width_m == 0.004
     with pytest.raises(ParameterError) as exc:
-        apply_value(sc, "grasp.gap_m", 0.5)
+        apply_value(sc, "fixture.clamp_width_m", 0.5)
     with pytest.raises(ParameterError) as ref:  # the dataclass's own check, as a scenario file meets it
-        _Grasp(gap_m=0.5)
+        _Fixture(clamp_width_m=0.5)
     assert str(exc.value) == str(ref.value)
+
+
+def test_the_grasp_section_gets_its_controls():
+    """The real [grasp] section (issue #13) appears with its gap and approach speed, checked like the TOML."""
+    from gripforce.scenario import Grasp
+
+    sc = Scenario(grasp=Grasp())
+    (grasp,) = [s for s in sections(sc) if s.key == "grasp"]
+    paths = {f.path for f in grasp.fields}
+    assert {"grasp.gap_m", "grasp.approach_speed_m_per_s"} <= paths
+    with pytest.raises(ParameterError, match=r"grasp\.gap_m"):
+        apply_value(sc, "grasp.gap_m", -1.0)
 
 
 @pytest.mark.parametrize(("path", "cli_path", "text"), [
