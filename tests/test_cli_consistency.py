@@ -101,6 +101,21 @@ def test_set_equals_the_same_keys_in_a_file(tmp_path):
     assert saved["controller"]["vss-ao-online"]["c"] == 25.0 and saved["sensor"]["noise_std_N"] == 0.01
 
 
+def test_set_grasp_fields_equal_a_grasp_table(tmp_path):
+    """``--set grasp.FIELD=...`` is the ``[grasp]`` table of a file: it selects the grasp protocol (issue #13)."""
+    cfg = tmp_path / "g.toml"
+    cfg.write_text(textwrap.dedent("""\
+        [grasp]
+        gap_m = 0.003
+        duration_s = 0.3
+    """))
+    a = _json(run(["simulate", "--json", "--config", str(cfg)]))
+    b = _json(run(["simulate", "--json", "--set", "grasp.gap_m=0.003", "--set", "grasp.duration_s=0.3"]))
+    assert a == b and a["contact_time_s"] > 0.0  # a 3 mm approach before the touch
+    assert_usage_error(run(["simulate", "--set", "grasp.gap_m=-1"]), "grasp.gap_m")
+    assert_usage_error(run(["simulate", "--set", "grasp.nope=1"]), "'nope'")
+
+
 def test_set_named_controller_estimator_and_choice(tmp_path):
     out = tmp_path / "o"
     r = run(["simulate", *TINY_SET, "--set", "controller.vss-ao.psi1=0.003", "--set", "estimator.p0=100",

@@ -1,7 +1,8 @@
 """``--set PATH=VALUE``: override any field of a scenario from the command line, validated like the TOML file.
 
 ``PATH`` is ``SECTION.FIELD`` with the sections of a scenario file (``gripper``, ``model_gripper``, ``workpiece``,
-``protocol``, ``sensor``, ``simulation``), ``controller.FIELD`` / ``estimator.FIELD`` for the selected controller
+``protocol``, ``sensor``, ``simulation``, ``grasp``: a grasp field selects the grasp protocol, as a ``[grasp]``
+table does), ``controller.FIELD`` / ``estimator.FIELD`` for the selected controller
 or estimator (``controller.c=25``), ``controller.NAME.FIELD`` for a named one, and ``controller.name`` /
 ``estimator.name`` to select one. ``VALUE`` is a TOML value (``25``, ``1e-3``, ``true``, ``"ramp"``); a bare word
 that is not TOML (``ramp``) is taken as a string. The overrides become one more TOML document merged over the
@@ -20,7 +21,7 @@ from gripforce.errors import ConfigError, short_repr
 
 __all__ = ["apply_sets", "parse_set"]
 
-_PLAIN = ("gripper", "model_gripper", "workpiece", "protocol", "sensor", "simulation")
+_PLAIN = ("gripper", "model_gripper", "workpiece", "protocol", "sensor", "simulation", "grasp")
 
 
 def _value(path: str, text: str) -> Any:
@@ -77,7 +78,7 @@ def apply_sets(sc: Any, items: Sequence[str] | None) -> Any:
     if not items:
         return sc
     from gripforce.params import Gripper
-    from gripforce.scenario import scenario_from_dict
+    from gripforce.scenario import Grasp, scenario_from_dict
 
     raw: dict[str, Any] = {}
     for item in items:
@@ -86,7 +87,10 @@ def apply_sets(sc: Any, items: Sequence[str] | None) -> Any:
         parts = path.split(".")
         section = parts[0]
         if section in _PLAIN:
-            obj = getattr(sc, section) if section != "model_gripper" else (sc.model_gripper or Gripper())
+            # model_gripper and grasp may be absent from the scenario: their fields are those of the defaults (a
+            # grasp field, like a [grasp] table in a scenario file, selects the grasp protocol)
+            obj = {"model_gripper": sc.model_gripper or Gripper(), "grasp": sc.grasp or Grasp()}.get(section) \
+                or getattr(sc, section)
             valid = _fields(obj)
             if len(parts) != 2 or parts[1] not in valid:
                 field = ".".join(parts[1:])
