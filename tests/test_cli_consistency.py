@@ -65,11 +65,7 @@ def test_json_on_reproduce(tmp_path, monkeypatch):
 
 
 def test_json_on_codegen(tmp_path):
-    r = run(["codegen", "--json", "--out", str(tmp_path)])
-    if r.rc == 2 and "installation is inconsistent" in r.err:  # the C generator is being rewritten
-        assert_usage_error(r, "installation is inconsistent")
-        pytest.skip("codegen cannot be imported in this snapshot")
-    obj = _json(r)
+    obj = _json(run(["codegen", "--json", "--out", str(tmp_path)]))
     assert {os.path.basename(f) for f in obj["files"]} >= {"gripforce_ctrl.h", "gripforce_ctrl.c"}
 
 

@@ -147,10 +147,9 @@ def test_full_disk_sweep(full_dir):
     assert "no space left on device" in assert_usage_error(r, "no space")
 
 
-def test_full_disk_codegen_or_its_import_error(full_dir):
-    # The C generator is being rewritten in this snapshot: either a clean ENOSPC or a clean import error.
+def test_full_disk_codegen(full_dir):
     r = run(["codegen", "--out", str(full_dir / "c")])
-    assert_usage_error(r, "no space left on device", "installation is inconsistent")
+    assert "no space left on device" in assert_usage_error(r, "no space")
 
 
 def test_full_disk_reproduce(full_dir, monkeypatch):

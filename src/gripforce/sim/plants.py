@@ -30,7 +30,8 @@ __all__ = ["LINEAR_STATE", "pack_plants", "plant_current", "plant_encoder", "pla
            "plant_n_events", "plant_start", "plant_step"]
 
 LINEAR_STATE = record("plant:linear/state", ("unused", 1))
-"""The linear plant keeps its whole state in the loop's locals: its state record is a placeholder."""
+"""The linear plant's state record: one unused field. Its four states live in the loop's locals; the record exists
+so that both plant kinds pass the engine the same (params, state) pair."""
 
 _LINEAR_T = numba.from_dtype(LINEAR)
 _HYBRID_T = numba.from_dtype(PARAM_DTYPE)
