@@ -195,34 +195,14 @@ def _tracked_simple(p, s, u: float) -> bool:
     return True
 
 
-@numba.njit(cache=True, inline="always")
-def step_cached(p, s, x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
+@numba.njit(cache=True)
+def _step_other(p, s, x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, q: int,
                 u: float) -> tuple[float, float, float, float, float, float]:
-    """:func:`step` for loops that keep the state ``s.x`` in scalar locals; returns the new ``s.x``.
+    """:func:`step_cached` past its first branch: the tracked and generic bounds, then the slow path.
 
-    ``x0..x5`` must equal ``s.x``; the record is kept up to date as well. On the fast path the new state is
-    computed from the arguments, so it stays in registers across periods: a state read back from memory
-    every period costs about 25 % more than today's plant (store-to-load latency on the recurrence).
+    Out of line, so that callers inline (and numba types, once per resolution) only the common quiet period.
     """
-    if not abs(u) <= p.u_max:  # a test, not min/max on the data path: the common case costs one compare
-        u = min(max(u, p.u_min), p.u_max)
-    s.n_ev = 0
-    q = s.quiet
-    if q > 0:
-        n0, n1, n2, n3, f1 = _zoh4_regs(p, x0, x1, x2, x3, u)
-        if f1 > s.bound[0]:  # the start cleared it too (the previous period, or _refresh)
-            x = s.x
-            x[0] = n0
-            x[1] = n1
-            x[2] = n2
-            x[3] = n3
-            s.F = f1
-            s.u = u
-            s.quiet = q - 1
-            if q == 1:
-                _refresh(p, s, u)
-            return n0, n1, n2, n3, x4, x5
-    elif q < 0 and s.fast == FAST_SIMPLE:
+    if q < 0 and s.fast == FAST_SIMPLE:
         if _tracked_simple(p, s, u):
             x = s.x
             return x[0], x[1], x[2], x[3], x4, x5
@@ -250,6 +230,39 @@ def step_cached(p, s, x0: float, x1: float, x2: float, x3: float, x4: float, x5:
     _finish_slow(p, s, u)
     x = s.x
     return x[0], x[1], x[2], x[3], x[4], x[5]
+
+
+@numba.njit(cache=True, inline="always")
+def step_cached(p, s, x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
+                u: float) -> tuple[float, float, float, float, float, float]:
+    """:func:`step` for loops that keep the state ``s.x`` in scalar locals; returns the new ``s.x``.
+
+    ``x0..x5`` must equal ``s.x``; the record is kept up to date as well. On the fast path the new state is
+    computed from the arguments, so it stays in registers across periods: a state read back from memory
+    every period costs about 25 % more than today's plant (store-to-load latency on the recurrence). Only the
+    quiet period of today's plant is inlined into the caller; the rest is one call (:func:`_step_other`), which
+    keeps the inlined code small: numba copies and types an inlined body once per call resolution, and inlining
+    all of it cost about a third of the first run's compile time.
+    """
+    if not abs(u) <= p.u_max:  # a test, not min/max on the data path: the common case costs one compare
+        u = min(max(u, p.u_min), p.u_max)
+    s.n_ev = 0
+    q = s.quiet
+    if q > 0:
+        n0, n1, n2, n3, f1 = _zoh4_regs(p, x0, x1, x2, x3, u)
+        if f1 > s.bound[0]:  # the start cleared it too (the previous period, or _refresh)
+            x = s.x
+            x[0] = n0
+            x[1] = n1
+            x[2] = n2
+            x[3] = n3
+            s.F = f1
+            s.u = u
+            s.quiet = q - 1
+            if q == 1:
+                _refresh(p, s, u)
+            return n0, n1, n2, n3, x4, x5
+    return _step_other(p, s, x0, x1, x2, x3, x4, x5, q, u)
 
 
 @numba.njit(cache=True, inline="always")
