@@ -3,8 +3,9 @@
 :func:`simulate_batch_on` returns the :class:`~gripforce.simulate.BatchResult` of
 :func:`gripforce.simulate.simulate_batch` whatever the plant, so the sweep's chunk, ``identify`` and the
 commands need one call for both. On the exact plant it *is* ``simulate_batch``. On MuJoCo each case is one
-compiled co-simulation (:func:`gripforce.cosim.mujoco.run_mujoco_case`) on its own model, built from the case's
-scenario; case ``i`` draws the noise stream of ``(seed, case_index[i])``, the stream its exact-engine twin
+compiled co-simulation (:func:`gripforce.cosim.mujoco.run_mujoco_case`, or for the grasp protocol
+:func:`gripforce.cosim.mjgrasp_case.run_mujoco_grasp_case`) on its own model, built from the case's scenario (its
+gap included); case ``i`` draws the noise stream of ``(seed, case_index[i])``, the stream its exact-engine twin
 draws, so a case's result depends on nothing else (not the batch, the chunking, the thread or the backend).
 The co-simulation loops release the GIL, so ``threads > 1`` runs cases in parallel threads.
 """
@@ -38,6 +39,7 @@ def simulate_batch_on(plant: PlantSpec | None, scenarios: Sequence[Scenario], *,
     if plant is None or plant.is_exact:
         return simulate_batch(scenarios, case_index=case_index, seed=seed, n_traces=n_traces, excitation=excitation,
                               parallel=parallel)
+    from gripforce.cosim.mjgrasp_case import check_grasp_gripper, run_mujoco_grasp_case
     from gripforce.cosim.mujoco import run_mujoco_case
     from gripforce.metrics import N_METRICS
 
@@ -53,9 +55,19 @@ def simulate_batch_on(plant: PlantSpec | None, scenarios: Sequence[Scenario], *,
     if idx.shape != (len(scs),):
         raise ConfigError(f"case_index has shape {idx.shape}, expected ({len(scs)},)")
     base_seed = first.sensor.seed if seed is None else int(seed)
+    grasp = first.grasp is not None
+    if any((s.grasp is not None) != grasp for s in scs):
+        raise ConfigError("a batch is either grasp scenarios or reference-protocol scenarios")
+    if grasp:
+        if excitation is not None:
+            raise ConfigError("the grasp protocol has no identification phase: excitation does not apply")
+        for s in scs:
+            check_grasp_gripper(s)
     plant.check(first)  # a bad model or substep: one clear error before any case runs
 
     def one(i: int) -> Any:
+        if grasp:
+            return run_mujoco_grasp_case(scs[i], plant.build(scs[i]), case_index=int(idx[i]), seed=base_seed)
         return run_mujoco_case(scs[i], plant.build(scs[i]), excitation=excitation, case_index=int(idx[i]),
                                seed=base_seed)
 
@@ -74,8 +86,13 @@ def simulate_batch_on(plant: PlantSpec | None, scenarios: Sequence[Scenario], *,
     traces = np.empty((n_tr, cases[0].trace.shape[0], cases[0].trace.shape[1]))
     for i in range(n_tr):
         traces[i] = cases[i].trace
+    extra: dict[str, Any] = {}
+    if grasp:
+        extra["grasp"] = np.stack([c.grasp for c in cases])
+        extra["phases"] = np.concatenate([c.supervisor for c in cases])
     return BatchResult(metrics=metrics, termination=np.array([c.termination for c in cases], dtype=np.int8),
-                       steps=np.array([c.steps for c in cases], dtype=np.int64), estimates=est, traces=traces)
+                       steps=np.array([c.steps for c in cases], dtype=np.int64), estimates=est, traces=traces,
+                       **extra)
 
 
 def simulate_on(plant: PlantSpec | None, scenario: Scenario | None = None, *,

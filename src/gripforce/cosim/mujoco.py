@@ -275,9 +275,9 @@ def run_mujoco_case(sc: Scenario, plant: MujocoPlant, *, excitation: np.ndarray 
                     case_index: int = 0, seed: int | None = None) -> MujocoCase:
     """One scenario through ``plant`` (reset first); the noise stream of ``(seed, case_index)``, where ``seed``
     defaults to the scenario's sensor seed (a batch's case ``case_index`` draws the same)."""
-    if sc.grasp is not None:  # the batch path has no grasp tabulation; one grasp runs via simulate_mujoco
-        raise ConfigError("a batch or sweep of the grasp protocol on MuJoCo is not supported; run one grasp with "
-                          "gripforce simulate --plant mujoco --protocol grasp, or sweep it on the exact plant")
+    if sc.grasp is not None:
+        raise ConfigError("run_mujoco_case runs the reference protocol; a grasp runs through "
+                          "gripforce.cosim.mjgrasp_case.run_mujoco_grasp_case")
     Ts = sc.sample_period_s
     pa = protocol_arrays(sc.protocol, Ts, excitation)
     # The records the Runner and the engine run: the same compiled step (sim.sample.controller_sample).
@@ -327,7 +327,15 @@ def simulate_mujoco(*, scenario: Scenario | None = None, plant: MujocoPlant | No
         raise ConfigError(f"simulate_mujoco(scenario=...) must be a Scenario, got {type(scenario).__name__}")
     sc = (scenario or Scenario()).replace(**changes) if changes else (scenario or Scenario())
     if sc.grasp is not None:
-        return _simulate_grasp(sc, plant, options, case_index)
+        from gripforce.cosim.mjgrasp_case import check_grasp_gripper, grasp_result, run_mujoco_grasp_case
+
+        check_grasp_gripper(sc)
+        if plant is None:
+            plant = MujocoPlant.from_params(sc.gripper, sc.workpiece, gap_m=sc.grasp.gap_m, options=options,
+                                            u_max_V=sc.simulation.u_max_V)
+        elif options is not None or gap_m != 0.0:
+            raise ConfigError("simulate_mujoco: give either a plant or gap_m/options to build one, not both")
+        return grasp_result(sc, run_mujoco_grasp_case(sc, plant, case_index=case_index, seed=seed))
     if plant is None:
         plant = MujocoPlant.from_params(sc.gripper, sc.workpiece, gap_m=gap_m, options=options,
                                         u_max_V=sc.simulation.u_max_V)
@@ -348,56 +356,3 @@ def simulate_mujoco(*, scenario: Scenario | None = None, plant: MujocoPlant | No
                             metrics={k: float(v) for k, v in zip(METRIC_NAMES, raw.metrics, strict=True)},
                             termination=engine.TERMINATIONS[raw.termination], steps=raw.steps, identified=identified,
                             theta_hat=eo["theta"][0].copy(), k_force=raw.k_force)
-
-
-def _simulate_grasp(sc: Scenario, plant: MujocoPlant | None, options: MujocoOptions | None,
-                    case_index: int) -> SimulationResult:
-    """The grasp protocol through MuJoCo (gripforce.cosim._mjgrasp): the same supervisor, sensor model, metrics."""
-    from gripforce.cosim import _mjgrasp
-    from gripforce.sim.grasp_case import grasp_samples
-    from gripforce.sim.grasp_engine import GRASP_METRICS, N_GRASP
-    from gripforce.sim.supervisor import SQUEEZE, pack_supervisor
-
-    g = sc.gripper
-    assert sc.grasp is not None
-    if g.L_a > 0.0 or g.i_max > 0.0:
-        raise ConfigError("the MuJoCo model's motor is the lumped one of spec §2 (force K_u u, back-EMF in the "
-                          "joint damping): it has no armature inductance or current limit; set L_a = i_max = 0")
-    if plant is None:
-        plant = MujocoPlant.from_params(g, sc.workpiece, gap_m=sc.grasp.gap_m, options=options,
-                                        u_max_V=sc.simulation.u_max_V)
-    Ts = sc.sample_period_s
-    n = grasp_samples(sc)
-    pk = pack_algorithms(sc)
-    es, eo, cs, co = pk.es.copy(), pk.eo.copy(), pk.cs.copy(), pk.co.copy()
-    gp, gs = pack_supervisor(sc)
-    lay, contact = plant._prepare(Ts)
-    trace = np.empty((n, engine.N_SIG))
-    extra = np.empty((n, len(MK.EXTRA_SIGNALS)))
-    metrics = np.empty(len(METRIC_NAMES))
-    grasp = np.empty(N_GRASP)
-    window = new_record(WINDOW_FFT if hf_window_needs_fft(n, Ts, engine.METRIC_OPTIONS[0], engine.METRIC_OPTIONS[1])
-                        else WINDOW_EXACT)
-    ctrl, sdata, qpos, qvel, warn = plant._views()
-    sim = sc.simulation
-    amp = np.array([g.A_m, g.k_e * g.n / g.r, g.R_a])
-    term, steps = _mjgrasp.grasp_loop(
-        _functions(), lay, plant.substep_s, plant.gap_m, ctrl, sdata, qpos, qvel, warn, pk.ep, es, eo, pk.cp, cs, co,
-        gp, gs, n, sc.protocol.force_N, sc.sensor.noise_std_N, sc.sensor.quantization_N, sc.sensor.delay_samples,
-        np.uint64(case_seed(sc.sensor.seed, int(case_index))), sim.u_max_V, Ts, sim.force_limit_N,
-        max(1, int(round(sim.saturation_limit_s / Ts))), g.counts_per_rev * g.n / (2.0 * math.pi * g.r), amp,
-        window, trace, extra, metrics, grasp, contact)
-    signals = {name: trace[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS)}
-    signals.update({name: extra[:, j].copy() for j, name in enumerate(MK.EXTRA_SIGNALS)})
-    wp = eo["workpiece"][0]
-    has_wp = bool(np.all(np.isfinite(wp)))
-    identified: dict[str, float | None] = {"k_w": float(wp[2]) if has_wp else None,
-                                           "b_w": float(wp[1]) if has_wp else None,
-                                           "m_w": float(wp[0]) if has_wp else None}
-    ph = signals["phase"]
-    return SimulationResult(scenario=sc, time_s=np.arange(n) * Ts, signals=signals,
-                            metrics={k: float(v) for k, v in zip(METRIC_NAMES, metrics, strict=True)},
-                            termination=engine.TERMINATIONS[int(term)], steps=int(steps), identified=identified,
-                            theta_hat=eo["theta"][0].copy(),
-                            k_force=int(np.argmax(ph >= SQUEEZE)) if np.any(ph >= SQUEEZE) else n,
-                            grasp={k: float(v) for k, v in zip(GRASP_METRICS, grasp, strict=True)})
