@@ -42,3 +42,20 @@ def test_an_edited_law_is_recompiled(tmp_path):
     assert "compiling" in err3  # a new source: compiled afresh, nothing deleted
     assert edited["overshoot_pct"] != first["overshoot_pct"]
     assert len([p for p in (cache / "gripforce").iterdir() if p.name.startswith("numba-")]) == 2
+
+
+def test_the_notice_names_each_plant_kernel(monkeypatch):
+    """The linear and the hybrid plant compile different kernels: each has its own marker and its own estimate,
+    so a first hybrid run after a linear one still says it is compiling (it used to share the linear marker)."""
+    from gripforce import _cache
+    from gripforce.simulate import Protocol, Scenario, SimulationConfig, simulate
+
+    seen: list[tuple[str, str, float]] = []
+    monkeypatch.setattr(_cache, "compiling_notice", lambda key, what, estimate_s=10.0: seen.append(
+        (key, what, estimate_s)))
+    for plant in ("linear", "hybrid"):
+        simulate(scenario=Scenario(controller="pi", simulation=SimulationConfig(plant=plant),
+                                   protocol=Protocol(identification_s=0.05, force_phase_s=0.05)))
+    (k_lin, w_lin, e_lin), (k_hyb, w_hyb, e_hyb) = seen
+    assert k_lin != k_hyb and "linear plant" in w_lin and "hybrid plant" in w_hyb
+    assert e_hyb > e_lin  # bench_coldstart: about 20 s against 11 s of CPU on the 2-core machine

@@ -120,12 +120,13 @@ def configure() -> None:
     impl._locator_classes.insert(0, _SourceKeyedLocator)
 
 
-def compiling_notice(key: str, what: str) -> None:
+def compiling_notice(key: str, what: str, estimate_s: float = 10.0) -> None:
     """Log (INFO, logger ``gripforce``), once, that ``what`` is being compiled if this source never compiled ``key``.
 
-    ``key`` names a compiled specialisation (for example the estimator and controller of a batch). A marker
+    ``key`` names a compiled specialisation (for example the plant, estimator and controller of a batch). A marker
     file in the cache directory records that it was compiled; without it the first call compiles, which takes
-    seconds, and the user should know why the command is silent.
+    seconds, and the user should know why the command is silent. ``estimate_s`` [s] is the caller's estimate
+    of the compile time (measured on a 2-core machine; benchmarks/bench_coldstart.py).
     """
     with _lock:
         done = _state.setdefault("announced", set())
@@ -136,8 +137,8 @@ def compiling_notice(key: str, what: str) -> None:
     marker = cache_dir() / f"compiled-{hashlib.sha1(key.encode()).hexdigest()[:16]}"
     if marker.exists():
         return
-    est = _state.get("estimate_s", 10)
-    _log.info("compiling %s (first use after an install or an edit; about %s s, cached afterwards)", what, est)
+    _log.info("compiling %s (first use after an install or an edit; about %s s, cached afterwards)", what,
+              f"{estimate_s:.0f}")
     _state.setdefault("pending", {})[key] = (marker, time.perf_counter())  # type: ignore[index]
 
 

@@ -52,8 +52,12 @@ def simulate_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | No
     # A single case runs on the calling thread: starting the thread pool costs more than the case.
     kernel = engine.run_batch if parallel and nc > 1 else engine.run_batch_serial
     name = kernel.__name__  # type: ignore[attr-defined]  # numba's Dispatcher has its function's __name__
-    key = f"{name}:{first.estimator}:{first.controller}"
-    _cache.compiling_notice(key, f"the simulation kernel for {first.controller} with estimator {first.estimator}")
+    plant = first.simulation.plant
+    key = f"{name}:{plant}:{first.estimator}:{first.controller}"
+    # CPU seconds of a cold compile on this project's 2-core machine (benchmarks/bench_coldstart.py): the
+    # hybrid plant's event location roughly doubles the linear plant's kernel.
+    _cache.compiling_notice(key, f"the simulation kernel for {first.controller} with estimator {first.estimator} "
+                                 f"on the {plant} plant", estimate_s=20.0 if plant == "hybrid" else 11.0)
     kernel(b, out)
     _cache.compiled(key)
     return BatchResult(metrics=out.metrics, termination=out.termination, steps=out.steps, estimates=b.eo,
@@ -74,7 +78,8 @@ def _simulate_grasp_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarr
     kernel = grasp_engine.run_grasp_batch if parallel and nc > 1 else grasp_engine.run_grasp_batch_serial
     first = scenarios[0]
     key = f"{'parallel' if kernel is grasp_engine.run_grasp_batch else 'serial'}:{first.estimator}:{first.controller}"
-    _cache.compiling_notice(key, f"the grasp kernel for {first.controller} with estimator {first.estimator}")
+    _cache.compiling_notice(key, f"the grasp kernel for {first.controller} with estimator {first.estimator}",
+                            estimate_s=21.0)
     kernel(b, out)
     _cache.compiled(key)
     return BatchResult(metrics=out.metrics, termination=out.termination, steps=out.steps, estimates=b.eo,
