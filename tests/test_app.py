@@ -269,6 +269,24 @@ def test_heatmap_cells_are_the_results_rows(sweep_dir):
                 assert _same(p.value[i, j], want) or (math.isnan(want) and math.isnan(p.value[i, j]))
 
 
+@pytest.mark.parametrize(("lo", "hi", "shown"), [
+    (29.0, 866.0, [50, 100, 200, 500]),  # under two decades: 1-2-5
+    (155.0, 5160.0, [200, 500, 1000, 2000, 5000]),
+    (200.0, 2000.0, [200, 500, 1000, 2000]),  # the ends themselves are ticks
+    (3.0, 2e4, [10, 100, 1000, 10000]),  # 1-2-5 would be 11 labels: decades
+    (0.5, 2e6, [1, 100, 10000, 1000000]),  # seven decades: every second one
+])
+def test_heatmap_log_ticks_are_1_2_5_or_decades(lo, hi, shown):
+    from gripforce.app.robust import log_ticks
+
+    major, minor = log_ticks(lo, hi)
+    assert [v for v in major if lo <= v <= hi] == shown
+    assert min(major) < lo and max(major) > hi  # ticks beyond the data, for a pan or zoom out
+    e = math.floor(math.log10(lo))
+    want = [m * 10.0 ** e for m in range(1, 11)]
+    assert [v for v in minor if want[0] * 0.999 <= v <= want[-1] * 1.001] == pytest.approx(want, rel=1e-12)
+
+
 # --------------------------------------------------------------------------------------------------- CLI
 def test_app_usage_errors_are_one_line(tmp_path):
     assert_usage_error(run(["app", "--port", "70000"]), "--port", "port")

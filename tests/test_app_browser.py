@@ -233,6 +233,13 @@ def test_sweep_cell_opens_its_case(browser, tmp_path):
         heat = page.locator(".gf-heatmaps canvas").first
         heat.wait_for(timeout=20000)
         page.screenshot(path=str(tmp_path / "app-robustness.png"), full_page=True)
+        # the log axes' label formatter, run by the browser's JavaScript on known ticks
+        from gripforce.app.robust import LOG_TICK_JS
+
+        ticks = [0.05, 1.0, 20.0, 500.0, 1000.0, 2000.0, 50000.0, 1e6, 2e9]
+        labels = page.evaluate("([code, ticks]) => ticks.map((t) => new Function('tick', code)(t))",
+                               [LOG_TICK_JS, ticks])
+        assert labels == ["0.05", "1", "20", "500", "1k", "2k", "50k", "1M", "2G"]
         box = heat.bounding_box()
         # the middle of the first panel's frame: the middle cell of the 3 x 3 grid
         page.mouse.click(box["x"] + box["width"] * 0.45, box["y"] + box["height"] * 0.5)

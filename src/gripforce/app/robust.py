@@ -16,7 +16,9 @@ from bokeh.models import (
     Button,
     ColorBar,
     ColumnDataSource,
+    CustomJSTickFormatter,
     Div,
+    FixedTicker,
     HoverTool,
     LinearColorMapper,
     LogColorMapper,
@@ -30,9 +32,41 @@ from bokeh.plotting import figure
 from gripforce.app.sweepview import Panel, SweepView
 from gripforce.errors import ConfigError, ParameterError
 
-__all__ = ["RobustView"]
+__all__ = ["LOG_TICK_JS", "RobustView", "log_ticks"]
 
 _ERROR_STYLE = {"color": "#b00020", "font-size": "12px"}
+_MAX_LABELS = 6  # labels on a 340 px panel's axis that stay apart at the default 11 px font
+
+LOG_TICK_JS = """
+const a = Math.abs(tick);
+for (const [u, s] of [[1e9, "G"], [1e6, "M"], [1e3, "k"]]) {
+  if (a >= u) return String(Number((tick / u).toPrecision(3))) + s;
+}
+return String(Number(tick.toPrecision(3)));
+"""
+"""The log axes' tick label: 3 significant digits with an SI suffix (``500``, ``1k``, ``20k``, ``0.05``)."""
+
+
+def log_ticks(lo: float, hi: float, reach: int = 2) -> tuple[list[float], list[float]]:
+    """Major and minor ticks of a log axis showing ``[lo, hi]`` (positive), over ``reach`` more decades either
+    side (a pan or zoom out still finds ticks).
+
+    The major ticks are the 1-2-5 values, or, when more than :data:`_MAX_LABELS` of those fall in ``[lo, hi]``,
+    the decades (every ``n``-th, ``n`` the smallest that leaves at most that many in it); the minor ticks are 1..9
+    times each decade.
+    """
+    e0, e1 = math.floor(math.log10(lo)), math.ceil(math.log10(hi))
+    exps = range(e0 - reach, e1 + reach + 1)
+
+    def count(vs: list[float]) -> int:
+        return sum(lo <= v <= hi for v in vs)
+
+    major = [float(f"{m}e{e}") for e in exps for m in (1, 2, 5)]
+    n = 1
+    while count(major) > _MAX_LABELS:
+        major = [float(f"1e{e}") for e in exps if e % n == 0]
+        n += 1
+    return major, [float(f"{m}e{e}") for e in exps for m in range(1, 10)]
 
 
 def _edges(v: np.ndarray) -> np.ndarray:
@@ -121,8 +155,14 @@ class RobustView:
         f = figure(width=340, height=300, x_axis_type="log", y_axis_type="log", tools="pan,wheel_zoom,reset",
                    title=f"{p.controller} (estimator {p.estimator})", name=f"gf-heat-{p.controller}",
                    x_axis_label="k_w [N/m]", y_axis_label="b_w [N·s/m]")
+        ke, be = (_edges(p.k), _edges(p.b)) if p.grid else (p.k, p.b)
+        for axis, v in ((f.xaxis[0], ke), (f.yaxis[0], be)):
+            fin = v[np.isfinite(v) & (v > 0.0)]
+            if fin.size:
+                major, minor = log_ticks(float(fin.min()), float(fin.max()))
+                axis.ticker = FixedTicker(ticks=major, minor_ticks=minor)
+            axis.formatter = CustomJSTickFormatter(code=LOG_TICK_JS)
         if p.grid:
-            ke, be = _edges(p.k), _edges(p.b)
             jj, ii = (a.ravel() for a in np.meshgrid(np.arange(p.k.size), np.arange(p.b.size)))
             src = ColumnDataSource(data={"left": ke[jj], "right": ke[jj + 1], "bottom": be[ii], "top": be[ii + 1],
                                          "k": p.k[jj], "b": p.b[ii], "v": p.value.ravel(),
