@@ -169,7 +169,10 @@ def test_live_view_in_chromium(browser, tmp_path):
         ref = json.loads(r.out)
         from gripforce.metrics import METRIC_NAMES
 
-        assert set(METRIC_NAMES) | {"termination", "k_w", "b_w", "m_w"} == set(shown)
+        assert set(METRIC_NAMES) | {"termination", "overshoot_abs_pct", "k_w", "b_w", "m_w"} == set(shown)
+        # both overshoot rows state the CLI's convention in their tip
+        tips = page.locator(".gf-metrics-box tr[title]")
+        assert [tips.nth(i).get_attribute("title") for i in range(tips.count())] == [ref["overshoot_convention"]] * 2
         for key, v in shown.items():
             if v == "n/a":  # an estimate the run has not
                 assert ref[key] is None, (key, ref[key])

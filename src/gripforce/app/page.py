@@ -61,10 +61,19 @@ class AppConfig:
 
 
 def metrics_html(run: LiveRun) -> str:
-    """The metrics table; each value cell carries its exact value in ``data-value`` (``repr`` of the float)."""
+    """The metrics table; each value cell carries its exact value in ``data-value`` (``repr`` of the float).
+
+    ``overshoot_abs_pct`` (on the absolute level) follows ``overshoot_pct`` (on the step increment), as in
+    ``gripforce simulate --json``; the row's tip states the convention.
+    """
     res = run.result
+    summary = res.summary()  # the CLI's values: a grasp's two overshoots agree, the linear protocol's differ
     rows: list[tuple[str, str, str, float | None]] = [("termination", res.termination, "", None)]
-    rows += [(k, f"{v:.6g}", METRIC_UNITS.get(k, ""), v) for k, v in res.metrics.items()]
+    for name, value in res.metrics.items():
+        rows.append((name, f"{value:.6g}", METRIC_UNITS.get(name, ""), value))
+        if name == "overshoot_pct":
+            a = float(summary["overshoot_abs_pct"])
+            rows.append(("overshoot_abs_pct", f"{a:.6g}", "%", a))
     units = {"k_w": "N/m", "b_w": "N·s/m", "m_w": "kg"}
     for k, v in res.identified.items():
         rows.append((f"identified {k}", "n/a" if v is None else f"{v:.6g}", units[k], v))
@@ -72,7 +81,8 @@ def metrics_html(run: LiveRun) -> str:
     for name, text, unit, exact in rows:
         key = name.removeprefix("identified ")
         data = f' data-metric="{html.escape(key)}"' + (f' data-value="{exact!r}"' if exact is not None else "")
-        cells.append(f"<tr><td>{html.escape(name)}</td><td class='gf-value'{data} style='text-align:right'>"
+        tip = f" title='{html.escape(summary['overshoot_convention'])}'" if name.startswith("overshoot") else ""
+        cells.append(f"<tr{tip}><td>{html.escape(name)}</td><td class='gf-value'{data} style='text-align:right'>"
                      f"{html.escape(text)}</td><td>{html.escape(unit)}</td></tr>")
     return ("<table class='gf-metrics' style='border-collapse:collapse;font-size:13px'>"
             "<tr><th align='left'>metric</th><th align='right'>value</th><th></th></tr>" + "".join(cells) + "</table>")
