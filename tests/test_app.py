@@ -182,6 +182,27 @@ def test_m4_keeps_what_each_pixel_column_shows():
             assert got.tolist() == _m4_reference(y, i0, i1, nb)
 
 
+def test_lines_sharing_one_time_column_show_their_own_m4_picture():
+    """The union of several traces' M4 samples: in every pixel column each trace, drawn through them, still enters
+    at its first sample, leaves at its last and spans exactly its own minimum to maximum (brute force here)."""
+    from gripforce.app.decimate import m4_union
+
+    rng = np.random.default_rng(11)
+    n = 6007
+    # a random walk, a switching input, a step reference
+    ys = [np.cumsum(rng.standard_normal(n)), np.sign(np.sin(np.arange(n) / 37.0)),
+          np.repeat([4.0, 10.0], [2000, n - 2000])]
+    for i0, i1, nb in ((0, n, 630), (120, 5000, 201)):
+        got = m4_union(ys, i0, i1, nb)
+        assert got.tolist() == sorted(set().union(*(_m4_reference(y, i0, i1, nb) for y in ys)))
+        for y in ys:
+            for b in range(nb):
+                a, e = i0 + b * (i1 - i0) // nb, i0 + (b + 1) * (i1 - i0) // nb
+                inside = got[(got >= a) & (got < e)]
+                assert inside[0] == a and inside[-1] == e - 1
+                assert y[inside].min() == y[a:e].min() and y[inside].max() == y[a:e].max()
+
+
 def test_window_reaches_one_sample_beyond_the_margin():
     t = np.arange(1001) * 1e-3
     i0, i1 = window(t, 0.2, 0.4, margin=0.1)

@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["m4_indices", "window"]
+__all__ = ["m4_indices", "m4_union", "window"]
 
 
 @numba.njit(cache=True)
@@ -85,6 +85,21 @@ def m4_indices(y: np.ndarray, i0: int, i1: int, n_buckets: int) -> np.ndarray:
     out = np.empty(4 * n_buckets, dtype=np.int64)
     m = _m4(np.ascontiguousarray(y, dtype=np.float64), i0, i1, int(n_buckets), out)
     return out[:m]
+
+
+def m4_union(ys: list[np.ndarray], i0: int, i1: int, n_buckets: int) -> np.ndarray:
+    """The sorted union of :func:`m4_indices` over the traces ``ys`` (one time axis): every trace drawn through
+    these samples shows what its own M4 samples show.
+
+    In each column the union holds the trace's first and last sample, its minimum and its maximum, and other
+    samples between them in time, whose values lie between that minimum and maximum: the drawn line still enters
+    and leaves the column where the trace does and covers the same pixels. (A NaN sample a trace has where another
+    trace's pick falls breaks its line there, as the whole trace would.) So the lines can share one time column.
+    """
+    picks = [m4_indices(y, i0, i1, n_buckets) for y in ys]
+    if not picks:
+        return np.empty(0, dtype=np.int64)
+    return np.unique(np.concatenate(picks))
 
 
 def window(t: np.ndarray, t0: float, t1: float, margin: float = 0.5) -> tuple[int, int]:

@@ -25,7 +25,7 @@ from bokeh.models import Button, ColumnDataSource, Div, InlineStyleSheet, RadioB
 
 from gripforce import registry
 from gripforce.app.fields import Field, Section, apply_value, current_value, sections
-from gripforce.app.plots import LivePlots
+from gripforce.app.plots import LivePlots, truth_html
 from gripforce.app.robust import RobustView
 from gripforce.app.run import LiveRun, check_size, run_setting
 from gripforce.app.script import download_script, page_scripts
@@ -46,7 +46,7 @@ _CONTROLS_W = 400
 _PLOTS_W = 720
 _SIDE_W = 360
 _PICK_CSS = ".bk-btn { padding: 4px 4px; font-size: 12px; }"  # seven sections in the controls' width
-_SLOTS = ("status", "metrics", "origin", "command", "toml")
+_SLOTS = ("status", "truth", "metrics", "origin", "command", "toml")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,6 +110,8 @@ class Session:
         mono = {"font-family": "monospace", "font-size": "12px", "overflow-wrap": "anywhere"}
         self.slots = {
             "status": Div(width=_PLOTS_W, height=40, css_classes=["gf-status"]),
+            "truth": Div(width=_PLOTS_W, height=18, css_classes=["gf-truth-line"],
+                         styles={"font-size": "12px", "color": "#555"}),
             "metrics": Div(width=_SIDE_W, height=300, css_classes=["gf-metrics-box"]),
             "origin": Div(width=_SIDE_W, height=36, css_classes=["gf-origin"], styles={"font-size": "12px"}),
             "command": Div(width=_SIDE_W, height=120, css_classes=["gf-command"], styles=mono),
@@ -138,7 +140,8 @@ class Session:
                       Div(text="<b>export</b>: the equivalent command line"), sl["command"], self.download,
                       sl["toml"], width=_SIDE_W)
         controls = column(self.section_pick, self.section_box, width=_CONTROLS_W)
-        live = row(controls, column(sl["status"], self.redraw, *self.plots.figures), side)
+        figs = self.plots.figures  # the true values under the estimates' plot
+        live = row(controls, column(sl["status"], self.redraw, *figs[:4], sl["truth"], *figs[4:]), side)
         self.robust = RobustView(self.open_case, cfg.sweep)
         self.tabs = Tabs(tabs=[TabPanel(child=live, title="Live"), TabPanel(child=self.robust.layout,
                                                                             title="Robustness")])
@@ -354,8 +357,8 @@ class Session:
     def _texts(self, run: LiveRun, status: str, origin: str, gen: int) -> None:
         """Publish the texts of the drawn run (unless a newer one was drawn meanwhile)."""
         if gen == self._gen:
-            self._publish(status=status, metrics=metrics_html(run), origin=origin, gen=gen,
-                          **self._export(run.setting))
+            self._publish(status=status, truth=truth_html(run.estimates), metrics=metrics_html(run), origin=origin,
+                          gen=gen, **self._export(run.setting))
 
     # ------------------------------------------------------------------------------------------ the sweep
     _sweep_setting: Setting | None = None

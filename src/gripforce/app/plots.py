@@ -2,11 +2,13 @@
 truth, and the armature current when the run traces it. They share one time axis.
 
 All drawn lines take their data from one source, so that a new result reaches the page as one message and each
-plot paints once: every line has its own pair of columns (``<key>_t``, ``<key>_y``) holding what its plot's
-pixels show of the visible window (:mod:`gripforce.app.decimate`), padded with NaN (which draws nothing) to a
-common length. Lines not drawn (estimates the estimator has not, the current the plant has not, the measured
-force when it equals the true one) read an empty source instead. A pan or zoom (Bokeh's ``RangesUpdate``)
-recomputes the data from the full trace kept here.
+plot paints once: one time column ``t`` and a column ``<key>_y`` per line, at the samples that show what each
+line's pixels show of the visible window (the union of the lines' M4 samples, :func:`gripforce.app.decimate.
+m4_union`). One shared time column, not one per line, makes the message fewer and smaller binary buffers; the
+page receives each as its own websocket frame, and on a busy machine every frame waits its turn. Lines not
+drawn (estimates the estimator has not, the current the plant has not, the measured force when it equals the
+true one) read an empty source instead. A pan or zoom (Bokeh's ``RangesUpdate``) recomputes the data from the
+full trace kept here.
 """
 
 from __future__ import annotations
@@ -17,14 +19,14 @@ from typing import Any
 
 import numpy as np
 from bokeh.events import RangesUpdate
-from bokeh.models import ColumnDataSource, GlyphRenderer, Legend, Range1d, Span
+from bokeh.models import ColumnDataSource, CustomJS, GlyphRenderer, Legend, Range1d, Span
 from bokeh.palettes import Category10_10
 from bokeh.plotting import figure
 
-from gripforce.app.decimate import m4_indices, window
-from gripforce.app.run import LiveRun
+from gripforce.app.decimate import m4_union, window
+from gripforce.app.run import Estimates, LiveRun
 
-__all__ = ["CURRENT_SIGNALS", "TIME_PLOT_TAG", "LivePlots"]
+__all__ = ["CURRENT_SIGNALS", "TIME_PLOT_TAG", "LivePlots", "truth_html"]
 
 TIME_PLOT_TAG = "gf-time-plot"
 """Tag of every time plot (the page's script finds them by it to time their redraw)."""
@@ -37,6 +39,18 @@ _N_EST = 8  # at most 8 estimates: theta = (a1..a4, b1..b4)
 _TOOLS = "xpan,xwheel_zoom,box_zoom,reset,save"
 _MARGIN = 0.1  # data sent reaches this fraction of the visible span beyond either side (a short pan needs none)
 _FRAME = 90  # pixels of a plot's width outside its frame (axis, toolbar)
+_FOLLOW = """
+const line = cb_obj.document.get_model_by_id(line_id);
+if (line != null) line.visible = cb_obj.visible;
+"""
+
+
+def truth_html(est: Estimates) -> str:
+    """The line under the estimates' plot: the true value each estimate is divided by (empty without any)."""
+    if not est.names:
+        return ""
+    vals = ", ".join(f"{n} = {v:.4g}" for n, v in zip(est.names, est.truth, strict=True))
+    return f"<span class='gf-truth'>estimates divided by the true {vals}</span>"
 
 
 class LivePlots:
@@ -77,7 +91,7 @@ class LivePlots:
             f.xaxis.major_label_text_font_size = "9pt"
         self.force.xaxis.visible = False  # the plots share their time axis: it is labelled below the input's
         self.force.min_border_bottom = 4
-        empty = {f"{k}_{c}": np.zeros(0, dtype=np.float32) for k in self._y for c in "ty"}
+        empty = {"t": np.zeros(0, dtype=np.float32)} | {f"{k}_y": np.zeros(0, dtype=np.float32) for k in self._y}
         self._idle.data = empty
         self.source.data = dict(empty)
         for f in self.figures:
@@ -105,11 +119,13 @@ class LivePlots:
         """
         self._y[key] = None
         kw = {"line_color": color, "line_width": width, "line_alpha": alpha, "line_dash": dash}
-        x, y = f"{key}_t", f"{key}_y"
+        x, y = "t", f"{key}_y"
         draw = partial(fig.step, mode="after") if step else fig.line
         line = draw(x, y, source=self._idle, **kw)
         stand_in = draw(x=[math.nan], y=[math.nan], legend_label=label, **kw)  # one point: the legend draws its glyph
-        stand_in.js_link("visible", line, "visible")
+        # The line follows by its id, not through a reference: the page's legend rebuilds its elements on any change
+        # of a model its items reach (callbacks' arguments included), and a reference would reach the line's data.
+        stand_in.js_on_change("visible", CustomJS(args={"line_id": line.id}, code=_FOLLOW))
         # found once: Figure.legend scans the figure's renderers on every access
         item = next(it for it in fig.legend[0].items if stand_in in it.renderers)
         self._lines[key] = (line, item)
@@ -130,10 +146,11 @@ class LivePlots:
         for i in range(_N_EST):
             if i < len(est.names):
                 full[f"est{i}"] = sig[est.signals[i]] / est.truth[i]
-                text = f"{est.names[i]} (true {est.truth[i]:.4g})"
+                # the name only: a label that changes (the true value with each k_w) rebuilds the legend's
+                # elements in the page on every update; the true values are a text line (truth_html)
                 item = self._lines[f"est{i}"][1]
-                if getattr(item.label, "value", None) != text:
-                    item.label = {"value": text}
+                if getattr(item.label, "value", None) != est.names[i]:
+                    item.label = {"value": est.names[i]}
             else:
                 full[f"est{i}"] = None
         self.estimates.visible = bool(est.names)
@@ -168,24 +185,18 @@ class LivePlots:
             self._redraw(float(event.x0), float(event.x1))
 
     def _redraw(self, t0: float, t1: float) -> None:
-        """Send the drawn lines' samples over the window around ``[t0, t1]``, padded with NaN to one length."""
+        """Send the drawn lines' samples over the window around ``[t0, t1]``."""
         i0, i1 = window(self._t, t0, t1, _MARGIN)
-        # about one bucket per pixel column of the plot over the window, which reaches beyond the visible span
-        n_buckets = int((self.width - _FRAME) * (1.0 + 2.0 * _MARGIN))
+        # one bucket per pixel column over the part of the window the trace covers (the margins reach beyond the
+        # visible span, but not beyond the trace: the full view has one bucket per column of the frame)
+        covered = float(self._t[i1 - 1] - self._t[i0]) if i1 > i0 else 0.0
+        n_buckets = max(1, math.ceil((self.width - _FRAME) * covered / (t1 - t0))) if t1 > t0 else 1
         ys = {key: y for key, y in self._y.items() if y is not None}
-        picked = {key: m4_indices(y, i0, i1, n_buckets) for key, y in ys.items()}
-        n = max((idx.size for idx in picked.values()), default=0)
-        cols = {}
-        for key, idx in picked.items():
-            tt = np.full(n, np.nan, dtype=np.float32)
-            yy = np.full(n, np.nan, dtype=np.float32)
-            # float32 halves the message; at most 1e6 samples of 1 us, that is 0.12 sample of time resolution
-            tt[:idx.size] = self._t[idx]
-            yy[:idx.size] = ys[key][idx]
-            cols[f"{key}_t"], cols[f"{key}_y"] = tt, yy
+        idx = m4_union(list(ys.values()), i0, i1, n_buckets)
+        # float32 halves the message; at most 1e6 samples of 1 us, that is 0.12 sample of time resolution
+        cols = {"t": self._t[idx].astype(np.float32)} | {f"{k}_y": y[idx].astype(np.float32) for k, y in ys.items()}
         self.source.data = cols
 
     def points_sent(self) -> int:
-        """Samples sent in the last update (the source's length times its lines)."""
-        n = len(next(iter(self.source.data.values()), ()))
-        return n * (len(self.source.data) // 2)
+        """Points sent in the last update (the source's length times its lines)."""
+        return len(self.source.data.get("t", ())) * (len(self.source.data) - 1)

@@ -8,7 +8,8 @@ render of it.
 The timer starts when new plot data arrive (one message: all lines share one source). It notes the time, then
 waits until every visible time plot has painted: the redraw time runs from the last release of a
 slider handle (``pointerup`` after a ``pointerdown`` on a noUiSlider) to that paint. The result is kept in
-``window.gf.last`` (and ``window.gf.history``) and shown on the page.
+``window.gf.last`` (and ``window.gf.history``) and shown on the page. Texts that arrive while plots are still to
+paint are written in the frame after them, so that the plots' frame does not lay out the texts as well.
 """
 
 from __future__ import annotations
@@ -55,15 +56,26 @@ if (!gf.listening) {
     gf.last = rec;
     gf.history.push(rec);
     gf.pending = null;
+    if (gf.texts) {  // texts that came with the data: in the next frame, so that the plots' frame has not their layout
+      gf.texts = false;
+      requestAnimationFrame(gf.apply);
+    }
     gf_set(out, rec.release_to_paint_ms == null
       ? `<span class="gf-redraw-ms">redraw ${rec.data_to_paint_ms.toFixed(0)} ms after the data arrived</span>`
       : `<span class="gf-redraw-ms">slider release to redrawn plots: ${rec.release_to_paint_ms.toFixed(0)} ms</span>`);
   };
+  gf.apply = () => {
+    for (const [name, box] of Object.entries(slots)) gf_set(box, info.data[name][0]);
+  };
 }
-for (const [name, box] of Object.entries(slots)) gf_set(box, info.data[name][0]);
 """
 
-_ON_INFO = _INIT
+_ON_LOAD = _INIT + "gf.apply();\n"
+
+_ON_INFO = _INIT + """
+if (gf.pending != null) gf.texts = true;  // the plots of the same result are still to paint: after them
+else gf.apply();
+"""
 
 _ON_DATA = _INIT + """
 const views = [...Bokeh.index.query((v) => v.model.tags != null && v.model.tags.includes(tag) && v.model.visible)];
@@ -75,7 +87,8 @@ for (const v of views) {
   const paint = v[name].bind(v);
   v[name] = function () { paint(); gf.painted(v); };
 }
-gf.pending = {t_data: performance.now(), t_release: gf.release, left: new Set(views.map((v) => v.model.id))};
+gf.pending = views.length === 0 ? null
+  : {t_data: performance.now(), t_release: gf.release, left: new Set(views.map((v) => v.model.id))};
 gf.release = null;
 """
 
@@ -96,7 +109,7 @@ def page_scripts(info: ColumnDataSource, slots: Mapping[str, Div], out: Div, dat
     """The callbacks for the document's load, for changes of ``info`` (they fill the ``slots``, each from the
     column of its name) and for changes of the plots' ``data`` (it times the redraw into ``out``)."""
     args = {"info": info, "slots": dict(slots), "out": out}
-    return (CustomJS(args=args, code=_INIT), CustomJS(args=args, code=_ON_INFO),
+    return (CustomJS(args=args, code=_ON_LOAD), CustomJS(args=args, code=_ON_INFO),
             CustomJS(args={**args, "tag": TIME_PLOT_TAG}, code=_ON_DATA))
 
 
