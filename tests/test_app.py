@@ -182,6 +182,27 @@ def test_m4_keeps_what_each_pixel_column_shows():
             assert got.tolist() == _m4_reference(y, i0, i1, nb)
 
 
+def test_lines_sharing_one_time_column_show_their_own_m4_picture():
+    """The union of several traces' M4 samples: in every pixel column each trace, drawn through them, still enters
+    at its first sample, leaves at its last and spans exactly its own minimum to maximum (brute force here)."""
+    from gripforce.app.decimate import m4_union
+
+    rng = np.random.default_rng(11)
+    n = 6007
+    # a random walk, a switching input, a step reference
+    ys = [np.cumsum(rng.standard_normal(n)), np.sign(np.sin(np.arange(n) / 37.0)),
+          np.repeat([4.0, 10.0], [2000, n - 2000])]
+    for i0, i1, nb in ((0, n, 630), (120, 5000, 201)):
+        got = m4_union(ys, i0, i1, nb)
+        assert got.tolist() == sorted(set().union(*(_m4_reference(y, i0, i1, nb) for y in ys)))
+        for y in ys:
+            for b in range(nb):
+                a, e = i0 + b * (i1 - i0) // nb, i0 + (b + 1) * (i1 - i0) // nb
+                inside = got[(got >= a) & (got < e)]
+                assert inside[0] == a and inside[-1] == e - 1
+                assert y[inside].min() == y[a:e].min() and y[inside].max() == y[a:e].max()
+
+
 def test_window_reaches_one_sample_beyond_the_margin():
     t = np.arange(1001) * 1e-3
     i0, i1 = window(t, 0.2, 0.4, margin=0.1)
@@ -267,6 +288,24 @@ def test_heatmap_cells_are_the_results_rows(sweep_dir):
                 assert p.case[i, j] == row.case
                 want = row.ripple_N if row.termination == "completed" else math.nan
                 assert _same(p.value[i, j], want) or (math.isnan(want) and math.isnan(p.value[i, j]))
+
+
+@pytest.mark.parametrize(("lo", "hi", "shown"), [
+    (29.0, 866.0, [50, 100, 200, 500]),  # under two decades: 1-2-5
+    (155.0, 5160.0, [200, 500, 1000, 2000, 5000]),
+    (200.0, 2000.0, [200, 500, 1000, 2000]),  # the ends themselves are ticks
+    (3.0, 2e4, [10, 100, 1000, 10000]),  # 1-2-5 would be 11 labels: decades
+    (0.5, 2e6, [1, 100, 10000, 1000000]),  # seven decades: every second one
+])
+def test_heatmap_log_ticks_are_1_2_5_or_decades(lo, hi, shown):
+    from gripforce.app.robust import log_ticks
+
+    major, minor = log_ticks(lo, hi)
+    assert [v for v in major if lo <= v <= hi] == shown
+    assert min(major) < lo and max(major) > hi  # ticks beyond the data, for a pan or zoom out
+    e = math.floor(math.log10(lo))
+    want = [m * 10.0 ** e for m in range(1, 11)]
+    assert [v for v in minor if want[0] * 0.999 <= v <= want[-1] * 1.001] == pytest.approx(want, rel=1e-12)
 
 
 # --------------------------------------------------------------------------------------------------- CLI

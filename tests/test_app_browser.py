@@ -169,7 +169,10 @@ def test_live_view_in_chromium(browser, tmp_path):
         ref = json.loads(r.out)
         from gripforce.metrics import METRIC_NAMES
 
-        assert set(METRIC_NAMES) | {"termination", "k_w", "b_w", "m_w"} == set(shown)
+        assert set(METRIC_NAMES) | {"termination", "overshoot_abs_pct", "k_w", "b_w", "m_w"} == set(shown)
+        # both overshoot rows state the CLI's convention in their tip
+        tips = page.locator(".gf-metrics-box tr[title]")
+        assert [tips.nth(i).get_attribute("title") for i in range(tips.count())] == [ref["overshoot_convention"]] * 2
         for key, v in shown.items():
             if v == "n/a":  # an estimate the run has not
                 assert ref[key] is None, (key, ref[key])
@@ -212,8 +215,10 @@ def test_live_view_in_chromium(browser, tmp_path):
     assert max(times) < 2000.0, record  # a redraw that takes seconds is broken whatever the load
     # The 100 ms budget holds on an otherwise idle machine; a machine busier than its cores (other jobs running)
     # measures them, not the page: the times are then recorded (redraw.json) and not judged.
-    # Not met yet (median about 120-140 ms on this 2-core machine when idle, see docs/app.md): reported as an
-    # expected failure with the figures, so that it stays visible in every run until the page meets it.
+    # Not yet shown to hold: since the redraw was reworked (legends no longer rebuilt, one shared time column, texts
+    # after the plots) this 2-core machine has not been idle; with two other jobs at full CPU the medians were
+    # 106-147 ms (126-226 ms before the rework, run alternately; docs/app.md). Until a run on an idle machine
+    # meets it, a median over budget there is reported as an expected failure with the figures.
     if os.getloadavg()[0] <= (os.cpu_count() or 1) and statistics.median(times) > BUDGET_MS:
         pytest.xfail(f"issue #17's {BUDGET_MS:g} ms slider-to-redraw budget not met: {record}")
 
@@ -233,6 +238,13 @@ def test_sweep_cell_opens_its_case(browser, tmp_path):
         heat = page.locator(".gf-heatmaps canvas").first
         heat.wait_for(timeout=20000)
         page.screenshot(path=str(tmp_path / "app-robustness.png"), full_page=True)
+        # the log axes' label formatter, run by the browser's JavaScript on known ticks
+        from gripforce.app.robust import LOG_TICK_JS
+
+        ticks = [0.05, 1.0, 20.0, 500.0, 1000.0, 2000.0, 50000.0, 1e6, 2e9]
+        labels = page.evaluate("([code, ticks]) => ticks.map((t) => new Function('tick', code)(t))",
+                               [LOG_TICK_JS, ticks])
+        assert labels == ["0.05", "1", "20", "500", "1k", "2k", "50k", "1M", "2G"]
         box = heat.bounding_box()
         # the middle of the first panel's frame: the middle cell of the 3 x 3 grid
         page.mouse.click(box["x"] + box["width"] * 0.45, box["y"] + box["height"] * 0.5)
