@@ -1,7 +1,9 @@
 """End-to-end sweep throughput, scaling and peak memory (issue #5). A benchmark, not a test: it prints figures.
 
-The reference protocol (1 s identification + 1 s force step at Ts = 1e-4: 2e4 steps per case), the default
-controller vss-ao with the physical estimator, noise-free, Monte Carlo workpieces over the known box.
+The reference protocol (1 s identification + 1 s force step at Ts = 1e-4: 2e4 steps per case), noise-free, Monte
+Carlo workpieces over the known box; ``--base default`` is the default scenario (vss-ao-online on the hybrid
+plant), ``--base paper`` the paper's (vss-ao with the physical estimator on spec §2's linear plant), which is what
+the default was before the hybrid plant: run it against an older checkout's default to compare like with like.
 
     python benchmarks/bench_sweep.py                      # 1e2, 1e3, 1e4 cases, in-process and Dask LocalCluster
     python benchmarks/bench_sweep.py --rss-cases 1000,100000   # also the peak RSS of sweeps (subprocesses)
@@ -31,12 +33,24 @@ import numpy as np
 STEPS_PER_CASE = 20_000  # 2 s at Ts = 1e-4
 
 
+BASE = "default"
+
+
+def _base():
+    """The base scenario of ``--base`` (None: the package's default)."""
+    if BASE == "default":
+        return None
+    from gripforce.simulate import Scenario, SimulationConfig
+
+    return Scenario(controller="vss-ao", simulation=SimulationConfig(plant="linear"))
+
+
 def _run(n: int, out: str, client=None, chunk_size: int | None = None) -> dict:
     from gripforce.sweep import sweep
 
     t0 = time.perf_counter()
     c0 = os.times()
-    r = sweep(monte_carlo=n, seed=1, out=out, client=client, chunk_size=chunk_size, progress=False)
+    r = sweep(_base(), monte_carlo=n, seed=1, out=out, client=client, chunk_size=chunk_size, progress=False)
     wall = time.perf_counter() - t0
     c1 = os.times()
     cpu = (c1.user - c0.user) + (c1.system - c0.system)
@@ -137,12 +151,16 @@ def _profile() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="100,1000,10000")
+    ap.add_argument("--base", choices=("default", "paper"), default="default",
+                    help="default: vss-ao-online on the hybrid plant; paper: vss-ao on the linear plant")
     ap.add_argument("--rss-cases", default="", help="comma list: peak RSS of sweeps of these sizes (subprocesses)")
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--child", nargs=2, metavar=("N", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    global BASE
+    BASE = args.base
     if args.child:
         _child(int(args.child[0]), args.child[1])
         return
@@ -151,7 +169,7 @@ def main() -> None:
     import gripforce
 
     print(f"gripforce {gripforce.__version__}, numba {numba.__version__}, {os.cpu_count()} cores, "
-          f"numba threads {numba.get_num_threads()}; load average {os.getloadavg()[0]:.2f} at start")
+          f"numba threads {numba.get_num_threads()}; base {BASE}; load average {os.getloadavg()[0]:.2f} at start")
     if args.profile:
         _profile()
         return
