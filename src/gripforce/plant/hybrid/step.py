@@ -174,6 +174,18 @@ def _zoh4_regs(p, x0: float, x1: float, x2: float, x3: float, u: float
     return n0, n1, n2, n3, p.C[0] * n0 + p.C[1] * n1 + p.C[2] * n2 + p.C[3] * n3
 
 
+@numba.njit(cache=True, inline="always")
+def _store4(s, n0: float, n1: float, n2: float, n3: float, f1: float, u: float) -> None:
+    """Record a period of today's plant without an event: the new state, its force ``f1`` [N] and the input [V]."""
+    x = s.x
+    x[0] = n0
+    x[1] = n1
+    x[2] = n2
+    x[3] = n3
+    s.F = f1
+    s.u = u
+
+
 @numba.njit(cache=True)
 def _tracked_simple(p, s, u: float) -> bool:
     """Today's plant under the tracked bound (out of line: it serves the rare periods near the bound)."""
@@ -183,12 +195,7 @@ def _tracked_simple(p, s, u: float) -> bool:
     b = s.bound_x[0] + p.Uv[1, 0] * du_max
     if not (f1 > b and s.F > b):  # this bound grows with du_max, so the start is checked again
         return False
-    x[0] = n0
-    x[1] = n1
-    x[2] = n2
-    x[3] = n3
-    s.F = f1
-    s.u = u
+    _store4(s, n0, n1, n2, n3, f1, u)
     s.du_max = du_max
     s.quiet += 1
     if s.quiet == 0:
@@ -252,13 +259,7 @@ def step_cached(p, s, x0: float, x1: float, x2: float, x3: float, x4: float, x5:
     if q > 0:
         n0, n1, n2, n3, f1 = _zoh4_regs(p, x0, x1, x2, x3, u)
         if f1 > s.bound[0]:  # the start cleared it too (the previous period, or _refresh)
-            x = s.x
-            x[0] = n0
-            x[1] = n1
-            x[2] = n2
-            x[3] = n3
-            s.F = f1
-            s.u = u
+            _store4(s, n0, n1, n2, n3, f1, u)
             s.quiet = q - 1
             if q == 1:
                 _refresh(p, s, u)
