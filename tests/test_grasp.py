@@ -6,7 +6,8 @@ The contact, hand-over and estimator start are checked against what the spec say
 own trace (the true force, the command) and closed forms typed in here, never from the supervisor's variables:
 - the touch time against the closed-form free motion of the rack under the recorded piecewise-constant command
   (spec §2 lumped M, B, K_u; L_a = 0) and a root finder;
-- the detection sample against the rule "contact_samples consecutive measured forces >= threshold";
+- the detection sample against the rule "contact_samples consecutive measured forces >= threshold, or one
+  >= contact_jump_N";
 - no false contact over 2e5 noise samples, and (so the check can fail) false contacts with a 2-sigma threshold;
 - the estimator output unchanged before the detection (no pre-contact sample reaches it).
 """
@@ -124,11 +125,13 @@ def test_touch_time_is_the_closed_form_free_motion(gap):
     assert abs(res.grasp["contact_time_s"] - t_ref) <= 1e-9
 
 
-def test_detection_is_the_consecutive_threshold_rule():
+@pytest.mark.parametrize("jump", [1e12, 1.0])
+def test_detection_is_the_consecutive_threshold_rule_or_one_jump(jump):
     # noise-free: the detection is the contact_samples-th consecutive sample whose measured force reaches the
-    # threshold (measured = true here), read off the plant's force trace
+    # threshold, or the first sample that reaches contact_jump_N (1e12: the jump rule off), read off the plant's
+    # force trace (measured = true here)
     for n_on in (1, 2, 5):
-        gr = _grasp(contact_samples=n_on, contact_threshold_N=0.1, duration_s=0.3)
+        gr = _grasp(contact_samples=n_on, contact_threshold_N=0.1, contact_jump_N=jump, duration_s=0.3)
         res = simulate(scenario=Scenario(controller="sta", workpiece=SOFT, gripper=REALISTIC, grasp=gr))
         y = res.signals["y_meas_N"]
         above = y >= 0.1
@@ -136,7 +139,7 @@ def test_detection_is_the_consecutive_threshold_rule():
         k_rule = -1
         for k, a in enumerate(above):
             run = run + 1 if a else 0
-            if run >= n_on:
+            if run >= n_on or y[k] >= jump:
                 k_rule = k
                 break
         k_det = int(np.argmax(res.signals["phase"] != 0.0))
@@ -144,8 +147,10 @@ def test_detection_is_the_consecutive_threshold_rule():
         Ts = res.scenario.sample_period_s
         delay = res.grasp["contact_delay_s"]
         assert abs(delay - (k_det * Ts - res.grasp["contact_time_s"])) <= 1e-12
-        # the touch force jump b_s v (about 2 N at 0.1 m/s) passes 0.1 N in the first sample after the touch
-        assert (n_on - 1) * Ts <= delay < n_on * Ts
+        # the touch force jump b_s v (about 2 N at 0.1 m/s) passes 0.1 N, and 1 N, in the first sample after the
+        # touch: the jump rule detects there whatever contact_samples is
+        n_eff = n_on if jump > 2.0 else 1
+        assert (n_eff - 1) * Ts <= delay < n_eff * Ts
 
 
 def test_no_false_contact_under_noise_and_the_check_can_fail():
@@ -162,6 +167,34 @@ def test_no_false_contact_under_noise_and_the_check_can_fail():
                                    release_threshold_N=0.01)) for sc in scs]
     rb = simulate_batch(bad)
     assert np.all(rb.grasp[:, GRASP_METRICS.index("false_contacts")] == 1.0)
+    # so does the jump rule alone at 2 sigma (the consecutive rule made harmless: 1000 samples in a row)
+    bad = [sc.replace(grasp=_grasp(gap_m=0.01, duration_s=0.15, contact_jump_N=0.02, contact_threshold_N=0.02,
+                                   release_threshold_N=0.01, contact_samples=1000)) for sc in scs[:5]]
+    rb = simulate_batch(bad)
+    assert np.all(rb.grasp[:, GRASP_METRICS.index("false_contacts")] == 1.0)
+
+
+@pytest.mark.parametrize("controller", ["sta", "vss-ao-online"])
+def test_impact_peak_at_1ms_on_the_stiff_viscous_corner(controller):
+    # Issue #13 item 4: at Ts = 1e-3 s the impact peak stays at or below 10.5 N (the issue's target, not a value
+    # measured here). The worst workpiece is the viscous corner (k_w = 1e4 N/m, b_w = 1000 N*s/m): its damper holds
+    # the surface, so the sensor spring's force grows by k_s v_a = 5 N per ms after the touch. The worst gap is the
+    # one whose touch falls just after a sample: gaps 5.00-5.09 mm step through one period of travel (0.1 mm at
+    # 0.1 m/s). 20 seeds of 0.01 N noise each; the rest of the grasp as in examples/grasp_study.py.
+    w = Workpiece(m_w=0.1, k_w=_B.k_w_max, b_w=_B.b_w_max)
+
+    def peaks(**kw) -> np.ndarray:
+        scs = [Scenario(controller=controller, workpiece=w, gripper=REALISTIC, sensor=Sensor(noise_std_N=0.01, seed=s),
+                        simulation=SimulationConfig(sample_period_s=1e-3),
+                        grasp=Grasp(gap_m=0.005 + 1e-5 * j, approach_speed_m_per_s=0.1, duration_s=1.2, **kw))
+               for j in range(10) for s in range(20)]
+        r = simulate_batch(scs, seed=0, case_index=np.arange(len(scs)))
+        assert np.all(r.termination == 0) and np.all(r.grasp[:, GRASP_METRICS.index("false_contacts")] == 0.0)
+        return r.grasp[:, GRASP_METRICS.index("impact_peak_N")]
+
+    assert np.max(peaks()) <= 10.5
+    # without the jump rule (two samples needed) the same cases miss the target: the check can fail
+    assert np.max(peaks(contact_jump_N=1e12)) > 10.5
 
 
 @pytest.mark.parametrize("controller", ["sta", "pi"])
@@ -201,6 +234,8 @@ def test_grasp_section_validation():
 
     with pytest.raises(ParameterError, match="release_threshold_N"):
         Grasp(contact_threshold_N=0.1, release_threshold_N=0.2)
+    with pytest.raises(ParameterError, match=r"contact_jump_N.*0\.05.*contact_threshold_N = 0\.1"):
+        Grasp(contact_threshold_N=0.1, contact_jump_N=0.05)
     with pytest.raises(ParameterError, match="gap_m"):
         Grasp(gap_m=-0.001)
     with pytest.raises(ParameterError, match="approach_speed_m_per_s"):

@@ -34,6 +34,8 @@ class Grasp(Params):
                                 doc="the approach gives up (phase no_contact) after this travel without contact")
     contact_threshold_N: float = param(0.1, "N", doc="contact when the measured force is at least this ...")
     contact_samples: int = integer(2, "samples", lo=1, hi=1000, doc="... for this many consecutive samples")
+    contact_jump_N: float = param(1.0, "N", doc="... or when one measured force is at least this (the touch's jump "
+                                  "b_s v_a: about 2 N at 0.1 m/s), so the brake acts one sample period earlier")
     handover: str = choice("brake", HANDOVERS, "direct: force control takes over at the contact; brake: the finger "
                            "is first braked to rest (velocity servo with force feed-forward), then force control")
     brake_gain_V_s_per_m: float = param(200.0, "V*s/m", lo_open=False,
@@ -71,6 +73,9 @@ class Grasp(Params):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if not self.contact_jump_N >= self.contact_threshold_N:
+            raise ParameterError("grasp.contact_jump_N", self.contact_jump_N,
+                                 f"[contact_threshold_N = {self.contact_threshold_N:g}, 1e12] N")
         if not self.release_threshold_N <= self.contact_threshold_N:
             raise ParameterError("grasp.release_threshold_N", self.release_threshold_N,
                                  f"(0, contact_threshold_N = {self.contact_threshold_N:g}] N")

@@ -11,7 +11,8 @@ Phases (:data:`PHASES`, traced as the signal ``phase``):
     (feed-forward ``B v_a / K_u``, the voltage that holds the speed in free motion, plus ``k_p (x_ref - x_hat)``
     and ``k_d (v_a - v_hat)``). ``x_hat`` and ``v_hat`` come from an observer of the rack on the encoder (the
     model ``M dv/dt = K_u u - B v - F`` with the measured force as an input). The estimator and the force
-    controller are not called, so no pre-contact sample reaches the identification.
+    controller are not called, so no pre-contact sample reaches the identification. It ends at the contact
+    detection (see below).
 ``brake`` (with ``handover = "brake"``)
     From the contact on: ``u = -k_b v_hat + y / K_u`` (brake the finger, and hold the force reached) until
     ``v_hat <= 0`` or ``brake_max_s``. The estimator runs from the contact sample on.
@@ -29,13 +30,17 @@ Phases (:data:`PHASES`, traced as the signal ``phase``):
     stays below ``release_threshold_N`` for ``contact_samples`` samples.
 ``stopped``, ``no_contact``
     The servo holds the finger where the contact was lost (or where the approach gave up after ``max_travel_m``).
-    A workpiece that pushes again on the stopped finger (``contact_samples`` forces of at least the contact
-    threshold: a viscous one relaxing behind the opening finger) sends the supervisor back to ``release``.
+    A workpiece that pushes again on the stopped finger (the contact rule below: a viscous one relaxing behind
+    the opening finger) sends the supervisor back to ``release``.
 
-Contact detection: ``contact_samples`` consecutive measured forces of at least ``contact_threshold_N``. Under
-Gaussian noise of standard deviation sigma and no contact, a false detection at a given sample has probability
-``Q(threshold / sigma) ^ contact_samples`` (Q the normal tail): with the defaults (0.1 N, 2 samples) at
-sigma = 0.01 N that is Q(10)^2 = 6e-47.
+Contact detection: ``contact_samples`` consecutive measured forces of at least ``contact_threshold_N``, or one
+measured force of at least ``contact_jump_N`` (the jump rule). Under Gaussian noise of standard deviation sigma
+and no contact, a false detection at a given sample has probability at most
+``Q(threshold / sigma) ^ contact_samples + Q(jump / sigma)`` (Q the normal tail): with the defaults (0.1 N,
+2 samples, 1 N) at sigma = 0.01 N that is Q(10)^2 + Q(100) = 6e-47. The touch makes the force jump to
+``b_s v_a`` (about 2 N at 0.1 m/s), so the jump rule detects at the first sample after the touch; waiting for a
+second sample would let the force grow by about ``k_s v_a Ts`` more (5 N at Ts = 1 ms on a stiff, viscous
+workpiece) before the brake acts.
 """
 
 from __future__ import annotations
@@ -73,6 +78,7 @@ PARAMS = record(
     ("x_max", 1),  # travel after which the approach gives up [m]
     ("m_count", 1),  # finger travel per encoder count [m] (0: no encoder)
     ("thr_on", 1),  # contact threshold [N]
+    ("thr_jump", 1),  # one measured force at least this is a detection by itself [N]
     ("thr_off", 1),  # contact-lost threshold [N]
     ("n_on", 1),  # consecutive samples for a detection
     ("brake", 1),  # 1: brake phase at the hand-over
@@ -125,6 +131,17 @@ def _enter(gs, phase: int) -> None:
     gs.n_seen = 0.0
 
 
+@numba.njit(cache=True, inline="always")
+def _contact_seen(gp, gs, y: float) -> bool:
+    """The contact rule on the measured force ``y`` [N]: ``n_on`` samples in a row at or above ``thr_on``, or one
+    at or above ``thr_jump``. Counts the run in ``gs.n_seen``."""
+    if y >= gp.thr_on:
+        gs.n_seen += 1.0
+    else:
+        gs.n_seen = 0.0
+    return gs.n_seen >= gp.n_on or y >= gp.thr_jump
+
+
 @numba.njit(cache=True)
 def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: float, adapt: bool
                  ) -> tuple[float, float]:
@@ -148,11 +165,7 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
     ran = False  # the estimator took this sample
     if phase == APPROACH:
         gs.x_ref = gp.v_a * gs.k * gp.ts
-        if y >= gp.thr_on:
-            gs.n_seen += 1.0
-        else:
-            gs.n_seen = 0.0
-        if gs.n_seen >= gp.n_on:
+        if _contact_seen(gp, gs, y):
             gs.k_contact = gs.k
             gs.y_start = y
             if gp.brake != 0.0:
@@ -214,11 +227,7 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
     if phase == STOPPED:
         # A viscous workpiece follows the opening finger with almost no force (compressed by about b_w v_r / k_w)
         # and then pushes on the stopped finger again: if it does, the release goes on.
-        if y >= gp.thr_on:
-            gs.n_seen += 1.0
-        else:
-            gs.n_seen = 0.0
-        if gs.n_seen >= gp.n_on:
+        if _contact_seen(gp, gs, y):
             gs.x_ref = gs.xh
             _enter(gs, RELEASE)
             phase = RELEASE
@@ -285,7 +294,8 @@ def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     adapt = g.adapt == "on" or (g.adapt == "auto" and n_id == 0.0)
     vals = {
         "ts": Ts, "force": sc.protocol.force_N, "v_a": g.approach_speed_m_per_s, "x_max": g.max_travel_m,
-        "m_count": m_count, "thr_on": g.contact_threshold_N, "thr_off": g.release_threshold_N,
+        "m_count": m_count, "thr_on": g.contact_threshold_N, "thr_jump": g.contact_jump_N,
+        "thr_off": g.release_threshold_N,
         "n_on": float(g.contact_samples), "brake": 1.0 if g.handover == "brake" else 0.0,
         "kb": g.brake_gain_V_s_per_m, "n_brake": float(round(g.brake_max_s / Ts)),
         "bump_decay": math.exp(-Ts / g.bumpless_tau_s) if g.bumpless_tau_s > 0.0 else 0.0,  # 0: no transfer
