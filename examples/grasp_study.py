@@ -3,13 +3,15 @@
 The realistic gripper (L_a = 0.24 mH, i_max = 5 A, a 2048-count encoder), 0.01 N of sensor noise, target 10 N:
 
 1. ``worst``: every controller over the known box (a 3 x 3 log grid plus ``--mc`` log-uniform Monte Carlo
-   workpieces), gaps 0, 2, 5 and 10 mm, approach at 0.1 m/s, ``--seeds`` noise seeds per point, at Ts = 1e-4 s
-   and 1e-3 s; worst cases over everything and the item-4 targets (band within 0.35 s, impact peak <= 10.2 N,
+   workpieces), gaps 0, 2, 5 and 10 mm and 5.01-5.09 mm (the touch's phase in the sample period, in steps of
+   0.1 ms at Ts = 1e-3 s), approach at 0.1 m/s, ``--seeds`` noise seeds per point, at Ts = 1e-4 s and 1e-3 s;
+   worst cases over everything and the item-4 targets (band within 0.35 s, impact peak <= 10.2 N,
    at Ts = 1e-3 s <= 10.5 N, no contact loss in the hold, no false contact, current within i_max);
 2. ``speed``: approach speed against impact peak and grasp time (gap 5 mm, the box corners and the soft and hard
    workpieces, ``--seeds`` seeds), the figure ``docs/img/grasp_speed.png``;
 3. ``ablation``: the hand-over (``brake`` against ``direct``) for every controller, and vss-ao's identification
-   phase at contact (``identification = on`` against ``off``), on the corners, gaps 2-10 mm.
+   phase at contact (``identification = on`` against ``off``), on the corners, gaps 2-10 mm; the contact rule's
+   jump (``contact_jump_N`` at its default against off) for every controller at Ts = 1e-3 s on the ``worst`` set.
 
 Writes ``<out>/grasp_study.json`` and prints the markdown tables that docs/grasp.md quotes.
 
@@ -36,6 +38,11 @@ from gripforce.simulate import Grasp, Scenario, Sensor, SimulationConfig, simula
 GRIPPER = Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048)
 F = 10.0
 GAPS = (0.0, 0.002, 0.005, 0.01)
+# The touch's phase in the sample period sets how far the force climbs before the first sample that sees it: at
+# 0.1 m/s, 0.01 mm of gap is 0.1 ms, so 5.01-5.09 mm step the touch through one 1 ms period.
+PHASE_GAPS = tuple(0.005 + 1e-5 * j for j in range(1, 10))
+BOX_GAPS = GAPS + PHASE_GAPS
+JUMP_OFF = 1e12  # contact_jump_N that no force reaches: the consecutive-samples rule alone (the former rule)
 SPEEDS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3)
 TARGET_T = 0.35
 TARGET_PEAK = {1e-4: 10.2, 1e-3: 10.5}
@@ -100,6 +107,11 @@ def worst(res: dict[str, np.ndarray], Ts: float) -> dict[str, Any]:
     i = int(np.argmax(t_grasp))
     out["worst_grasp_case"] = {"workpiece": int(res["keys"][i, 0]), "gap_m": float(res["keys"][i, 1]),
                                "seed": int(res["keys"][i, 3])}
+    i = int(np.argmax(peak))
+    out["worst_peak_case"] = {"workpiece": int(res["keys"][i, 0]), "gap_m": float(res["keys"][i, 1]),
+                              "seed": int(res["keys"][i, 3]),
+                              "contact_delay_s": float(col["contact_delay_s"][i])}
+    out["contact_delay_max_s"] = float(np.nanmax(col["contact_delay_s"]))
     return out
 
 
@@ -123,6 +135,25 @@ def table_worst(rows: dict[str, dict[float, dict[str, Any]]], wps: list[Workpiec
                          f"| {w['peak_ok']}/{n} (<= {TARGET_PEAK[Ts]:g}) | {w['contact_losses_max']:g} "
                          f"| {w['false_contacts_max']:g} | {_fmt(w['peak_current_max_A'])} "
                          f"| {w['release_lost']}/{n} |")
+    return "\n".join(lines)
+
+
+def table_jump(abl: dict[str, Any], wps: list[Workpiece], controllers: list[str]) -> str:
+    """The contact rule's jump, on and off, at Ts = 1e-3 s (the ``ablation`` part)."""
+    on = f"contact_jump_N={Grasp().contact_jump_N:g}"
+    lines = ["| controller | jump rule | impact peak max [N] (workpiece, gap, seed) | peak <= 10.5 N | detection delay "
+             "max [ms] | in band by 0.35 s | contact losses max | false contacts max |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c in controllers:
+        for key, name in ((on, f"on ({on.split('=')[1]} N)"), (f"contact_jump_N={JUMP_OFF:g}", "off")):
+            w = abl[f"{c} {key}"]
+            n = w["cases"]
+            pc = w["worst_peak_case"]
+            wp = wps[pc["workpiece"]]
+            lines.append(f"| {c} | {name} | {_fmt(w['impact_peak_max_N'])} (k_w {wp.k_w:.0f}, b_w {wp.b_w:.0f}, "
+                         f"{1e3 * pc['gap_m']:g} mm, seed {pc['seed']}) | {w['peak_ok']}/{n} "
+                         f"| {1e3 * w['contact_delay_max_s']:.3g} | {w['grasp_in_band_by_0.35s']}/{n} "
+                         f"| {w['contact_losses_max']:g} | {w['false_contacts_max']:g} |")
     return "\n".join(lines)
 
 
@@ -172,7 +203,7 @@ def main() -> None:
         for c in controllers:
             rows[c] = {}
             for Ts in (1e-4, 1e-3):
-                rows[c][Ts] = worst(run(c, Ts, wps, GAPS, (0.1,), a.seeds, 1.2), Ts)
+                rows[c][Ts] = worst(run(c, Ts, wps, BOX_GAPS, (0.1,), a.seeds, 1.2), Ts)
                 print(f"# {c} Ts={Ts:g}: {rows[c][Ts]} ({time.time() - t0:.0f} s)", flush=True)
         result["worst"] = {c: {str(k): v for k, v in r.items()} for c, r in rows.items()}
         print(table_worst(rows, wps))
@@ -204,6 +235,12 @@ def main() -> None:
                               identification=ident, adapt=adapt), 1e-4)
                 abl[f"vss-ao identification={ident} adapt={adapt}"] = w
                 print(f"# ablation vss-ao identification={ident} adapt={adapt}: {w}", flush=True)
+        for c in controllers:
+            for jump in (Grasp().contact_jump_N, JUMP_OFF):
+                w = worst(run(c, 1e-3, wps, BOX_GAPS, (0.1,), a.seeds, 1.2, contact_jump_N=jump), 1e-3)
+                abl[f"{c} contact_jump_N={jump:g}"] = w
+                print(f"# ablation {c} contact_jump_N={jump:g}: {w}", flush=True)
+        print(table_jump(abl, wps, controllers))
         result["ablation"] = abl
     result["load_after"] = os.getloadavg()
     result["wall_s"] = time.time() - t0
