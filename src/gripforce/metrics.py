@@ -345,7 +345,7 @@ def _hf_exact(x: np.ndarray, klow: int, nhigh: int, mean: float) -> float:
     # Low-pass part: DC (the mean) plus bins 1..klow (all with w = 2, since klow < kmax <= n/2).
     re_l = np.empty(klow)
     im_l = np.empty(klow)
-    _dft_bins(x, mean, np.int64(1), klow, cos_t, sin_t, re_l, im_l)  # int64, not Literal[1]: one compile
+    _dft_bins(x, mean, 1, klow, cos_t, sin_t, re_l, im_l)
     e = 0.0
     j = 0
     while j + 4 <= n:  # four samples at a time, each summed as alone (same bits), for the same reason

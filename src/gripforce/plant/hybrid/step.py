@@ -53,11 +53,10 @@ def _refresh(p, s, u: float) -> None:
     modal_into(p, m, s.x, u, s.xi)
     s.u_ref = u
     s.du_max = 0.0
-    # np.int64(0), not 0, for the level: a literal argument would compile a second specialisation of the callee
     for j in range(N_G):
         if p.g_on[m, j] != 0:
-            s.bound_x[j] = 2.0 * p.tol[m, j] + dip_bound(p, m, np.int64(0), j, s.xi)
-            s.bound[j] = p.U[m, j] + dip_bound(p, m, np.int64(0), j, s.xi)
+            s.bound_x[j] = 2.0 * p.tol[m, j] + dip_bound(p, m, 0, j, s.xi)
+            s.bound[j] = p.U[m, j] + dip_bound(p, m, 0, j, s.xi)
             if not s.gv[j] > s.bound_x[j]:
                 return
         else:
@@ -88,7 +87,7 @@ def _one_period(p, m: int, x: np.ndarray, u: float, out: np.ndarray) -> None:
     if p.simple != 0 and m == CONTACT:
         _zoh4(p, x, u, out)
     else:
-        propagate(p, m, np.int64(0), x, u, out)
+        propagate(p, m, 0, x, u, out)
 
 
 @numba.njit(cache=True)
