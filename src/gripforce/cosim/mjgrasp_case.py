@@ -18,6 +18,7 @@ from gripforce.metrics import METRIC_NAMES, hf_window_needs_fft
 from gripforce.sim import engine
 from gripforce.sim.engine import WINDOW_EXACT, WINDOW_FFT
 from gripforce.sim.noise import case_seed
+from gripforce.sim.results import identified_workpiece
 from gripforce.simulate import Scenario, SimulationResult, pack_algorithms
 
 if TYPE_CHECKING:
@@ -94,21 +95,15 @@ def run_mujoco_grasp_case(sc: Scenario, plant: MujocoPlant, *, case_index: int =
 def grasp_result(sc: Scenario, raw: MujocoGraspCase) -> SimulationResult:
     """The labelled result of one grasp co-simulation."""
     from gripforce.cosim import _mjkernel as MK
+    from gripforce.sim.grasp_case import hand_over_index
     from gripforce.sim.grasp_engine import GRASP_METRICS
-    from gripforce.sim.supervisor import SQUEEZE
 
     trace, n = raw.trace, raw.trace.shape[0]
     signals = {name: trace[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS)}
     signals.update({name: raw.extra[:, j].copy() for j, name in enumerate(MK.EXTRA_SIGNALS)})
-    wp = raw.estimate["workpiece"][0]
-    has_wp = bool(np.all(np.isfinite(wp)))
-    identified: dict[str, float | None] = {"k_w": float(wp[2]) if has_wp else None,
-                                           "b_w": float(wp[1]) if has_wp else None,
-                                           "m_w": float(wp[0]) if has_wp else None}
-    ph = signals["phase"]
     return SimulationResult(scenario=sc, time_s=np.arange(n) * sc.sample_period_s, signals=signals,
                             metrics={k: float(v) for k, v in zip(METRIC_NAMES, raw.metrics, strict=True)},
                             termination=engine.TERMINATIONS[raw.termination], steps=raw.steps,
-                            identified=identified, theta_hat=raw.estimate["theta"][0].copy(),
-                            k_force=int(np.argmax(ph >= SQUEEZE)) if np.any(ph >= SQUEEZE) else n,
+                            identified=identified_workpiece(raw.estimate), theta_hat=raw.estimate["theta"][0].copy(),
+                            k_force=hand_over_index(signals["phase"]),
                             grasp={k: float(v) for k, v in zip(GRASP_METRICS, raw.grasp, strict=True)})

@@ -39,6 +39,7 @@ from gripforce.params import SOFT, Gripper, Workpiece
 from gripforce.sim import engine
 from gripforce.sim.engine import WINDOW_EXACT, WINDOW_FFT
 from gripforce.sim.noise import case_seed
+from gripforce.sim.results import identified_workpiece
 from gripforce.simulate import Scenario, SimulationResult, pack_algorithms, protocol_arrays
 
 __all__ = ["ELEMENTS", "MujocoCase", "MujocoPlant", "OpenLoopTrace", "run_mujoco_case", "simulate_mujoco"]
@@ -327,31 +328,24 @@ def simulate_mujoco(*, scenario: Scenario | None = None, plant: MujocoPlant | No
         raise ConfigError(f"simulate_mujoco(scenario=...) must be a Scenario, got {type(scenario).__name__}")
     sc = (scenario or Scenario()).replace(**changes) if changes else (scenario or Scenario())
     if sc.grasp is not None:
-        from gripforce.cosim.mjgrasp_case import check_grasp_gripper, grasp_result, run_mujoco_grasp_case
+        from gripforce.cosim.mjgrasp_case import check_grasp_gripper
 
-        check_grasp_gripper(sc)
-        if plant is None:
-            plant = MujocoPlant.from_params(sc.gripper, sc.workpiece, gap_m=sc.grasp.gap_m, options=options,
-                                            u_max_V=sc.simulation.u_max_V)
-        elif options is not None or gap_m != 0.0:
-            raise ConfigError("simulate_mujoco: give either a plant or gap_m/options to build one, not both")
-        return grasp_result(sc, run_mujoco_grasp_case(sc, plant, case_index=case_index, seed=seed))
+        check_grasp_gripper(sc)  # before building a model it cannot run
     if plant is None:
-        plant = MujocoPlant.from_params(sc.gripper, sc.workpiece, gap_m=gap_m, options=options,
+        gap = sc.grasp.gap_m if sc.grasp is not None else gap_m  # a grasp starts at its own gap
+        plant = MujocoPlant.from_params(sc.gripper, sc.workpiece, gap_m=gap, options=options,
                                         u_max_V=sc.simulation.u_max_V)
     elif options is not None or gap_m != 0.0:
         raise ConfigError("simulate_mujoco: give either a plant or gap_m/options to build one, not both")
+    if sc.grasp is not None:
+        from gripforce.cosim.mjgrasp_case import grasp_result, run_mujoco_grasp_case
+
+        return grasp_result(sc, run_mujoco_grasp_case(sc, plant, case_index=case_index, seed=seed))
     raw = run_mujoco_case(sc, plant, excitation=excitation, case_index=case_index, seed=seed)
     trace, extra, eo, n = raw.trace, raw.extra, raw.estimate, raw.trace.shape[0]
     signals = {name: trace[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS[:engine.N_SIG_REFERENCE])}
     signals.update({name: extra[:, j].copy() for j, name in enumerate(MK.EXTRA_SIGNALS)})
-    wp = eo["workpiece"][0]
-    has_wp = bool(np.all(np.isfinite(wp)))
-    identified: dict[str, float | None] = {
-        "k_w": float(wp[2]) if has_wp else None,
-        "b_w": float(wp[1]) if has_wp else None,
-        "m_w": float(wp[0]) if has_wp else None,
-    }
+    identified = identified_workpiece(eo)
     return SimulationResult(scenario=sc, time_s=np.arange(n) * sc.sample_period_s, signals=signals,
                             metrics={k: float(v) for k, v in zip(METRIC_NAMES, raw.metrics, strict=True)},
                             termination=engine.TERMINATIONS[raw.termination], steps=raw.steps, identified=identified,

@@ -157,7 +157,7 @@ class PlantSpec:
             return MujocoPlant.from_xml(self.mjcf_xml, substep_s=self.substep_s,  # type: ignore[arg-type]
                                         names=dict(self.names), source=self.mjcf_source or "MJCF")
         # A grasp starts at its gap; the reference protocol in contact (gap 0). A user's MJCF carries its own gap.
-        gap = scenario.grasp.gap_m if getattr(scenario, "grasp", None) is not None else 0.0
+        gap = scenario.grasp.gap_m if scenario.grasp is not None else 0.0
         return MujocoPlant.from_params(scenario.gripper, scenario.workpiece, gap_m=gap, options=self.options,
                                        u_max_V=scenario.simulation.u_max_V)
 

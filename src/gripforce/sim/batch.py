@@ -15,7 +15,7 @@ from gripforce.scenario.types import Scenario
 from gripforce.sim import engine
 from gripforce.sim.case import pack_batch
 from gripforce.sim.protocol import protocol_arrays
-from gripforce.sim.results import BatchResult, SimulationResult
+from gripforce.sim.results import BatchResult, SimulationResult, identified_workpiece
 
 __all__ = ["signal_names", "simulate", "simulate_batch"]
 
@@ -125,23 +125,16 @@ def simulate(*, scenario: Scenario | None = None, excitation: np.ndarray | None 
     names = signal_names(sc)
     signals = {name: tr[:, j].copy() for j, name in enumerate(engine.TRACE_SIGNALS) if name in names}
     metrics = {name: float(v) for name, v in zip(METRIC_NAMES, batch.metrics[0], strict=True)}
-    wp = batch.estimates["workpiece"][0]
-    has_wp = bool(np.all(np.isfinite(wp)))
-    identified: dict[str, float | None] = {
-        "k_w": float(wp[2]) if has_wp else None,
-        "b_w": float(wp[1]) if has_wp else None,
-        "m_w": float(wp[0]) if has_wp else None,
-    }
+    identified = identified_workpiece(batch.estimates)
     n = tr.shape[0]
     grasp = None
     k_force = int(round(sc.protocol.identification_s / Ts))
     if batch.grasp is not None:
+        from gripforce.sim.grasp_case import hand_over_index
         from gripforce.sim.grasp_engine import GRASP_METRICS
-        from gripforce.sim.supervisor import SQUEEZE
 
         grasp = {name: float(v) for name, v in zip(GRASP_METRICS, batch.grasp[0], strict=True)}
-        ph = signals["phase"]
-        k_force = int(np.argmax(ph >= SQUEEZE)) if np.any(ph >= SQUEEZE) else n  # the hand-over: squeeze or later
+        k_force = hand_over_index(signals["phase"])
     return SimulationResult(scenario=sc, time_s=np.arange(n) * Ts, signals=signals, metrics=metrics,
                             termination=engine.TERMINATIONS[int(batch.termination[0])], steps=int(batch.steps[0]),
                             identified=identified, theta_hat=batch.estimates["theta"][0].copy(),

@@ -14,9 +14,9 @@ from gripforce.sim.case import Packed, _stack, pack_algorithms
 from gripforce.sim.engine import METRIC_OPTIONS, WINDOW_EXACT, WINDOW_FFT
 from gripforce.sim.grasp_engine import GraspBatch
 from gripforce.sim.plants import pack_plants
-from gripforce.sim.supervisor import pack_supervisor
+from gripforce.sim.supervisor import SQUEEZE, pack_supervisor
 
-__all__ = ["grasp_samples", "pack_grasp_batch"]
+__all__ = ["grasp_samples", "hand_over_index", "pack_grasp_batch"]
 
 
 def grasp_samples(sc: Scenario) -> int:
@@ -71,3 +71,9 @@ def pack_grasp_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarray | 
         window=new_record(WINDOW_FFT if hf_window_needs_fft(n, Ts, METRIC_OPTIONS[0], METRIC_OPTIONS[1])
                           else WINDOW_EXACT),
     )
+
+
+def hand_over_index(phase: np.ndarray) -> int:
+    """The first sample of force control in a traced ``phase`` (squeeze or later), or its length if none."""
+    on = phase >= SQUEEZE
+    return int(np.argmax(on)) if np.any(on) else int(phase.shape[0])

@@ -15,7 +15,7 @@ from gripforce.scenario.toml import json_safe
 from gripforce.scenario.types import Scenario
 from gripforce.sim.engine import TERMINATIONS
 
-__all__ = ["OVERSHOOT_CONVENTION", "BatchResult", "SimulationResult"]
+__all__ = ["OVERSHOOT_CONVENTION", "BatchResult", "SimulationResult", "identified_workpiece"]
 
 OVERSHOOT_CONVENTION = ("overshoot_pct: python-control step_info on the step increment, "
                         "100 (max y - r) / (r - y0) with y0 the force at the start of the force phase; "
@@ -31,6 +31,15 @@ def _version() -> str:
 
     return __version__
 
+
+
+def identified_workpiece(estimate: np.ndarray) -> dict[str, float | None]:
+    """``k_w`` [N/m], ``b_w`` [N·s/m] and ``m_w`` [kg] from an estimator's one-element output record
+    (:data:`gripforce.estimators.base.OUTPUT`); all None when its workpiece estimate is not finite."""
+    wp = estimate["workpiece"][0]
+    has_wp = bool(np.all(np.isfinite(wp)))
+    return {"k_w": float(wp[2]) if has_wp else None, "b_w": float(wp[1]) if has_wp else None,
+            "m_w": float(wp[0]) if has_wp else None}
 
 @dataclass
 class SimulationResult:
