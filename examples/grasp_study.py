@@ -157,7 +157,7 @@ def table_jump(abl: dict[str, Any], wps: list[Workpiece], controllers: list[str]
     return "\n".join(lines)
 
 
-def speed_figure(data: dict[str, dict[str, np.ndarray]], path: Path) -> None:
+def speed_figure(data: dict[str, dict[str, np.ndarray]], seeds: int, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -175,7 +175,7 @@ def speed_figure(data: dict[str, dict[str, np.ndarray]], path: Path) -> None:
     a2.set_title("not drawn: a controller whose worst case never settles in the band", fontsize=8)
     a1.legend(fontsize=7)
     fig.suptitle("Grasp from a 5 mm gap, Ts = 1e-4 s, L_a = 0.24 mH, i_max = 5 A, 0.01 N noise: worst case over "
-                 "6 workpieces (soft, hard, box corners) x seeds, per controller", fontsize=9)
+                 f"6 workpieces (soft, hard, box corners) x {seeds} noise seeds, per controller", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=150)
@@ -219,7 +219,7 @@ def main() -> None:
             data[c] = {"peak_max": peak, "t_max": tg}
             print(f"# speed {c}: peaks {np.round(peak, 3).tolist()} grasp times {np.round(tg, 3).tolist()}",
                   flush=True)
-        speed_figure(data, out / "img" / "grasp_speed.png")
+        speed_figure(data, a.seeds, out / "img" / "grasp_speed.png")
         result["speed"] = {c: {k: v.tolist() for k, v in d.items()} for c, d in data.items()}
     if "ablation" in parts:
         abl: dict[str, Any] = {}
