@@ -2,6 +2,9 @@
 
 A counter-free splitmix64 stream per case, turned into standard normals by Box–Muller. Every case's seed
 derives from ``(seed, case_index)`` only, so results do not depend on batch size, chunking or backend.
+
+:func:`next_normal` is the definition (the C translator reads it). The simulation loops draw the same values a
+block at a time with :func:`fill_normals`, which costs about 40 % less per draw (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["case_seed", "normal_sequence"]
+__all__ = ["NORMAL_BLOCK", "case_seed", "fill_normals", "normal_block", "normal_sequence"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -21,6 +24,9 @@ _S27 = np.uint64(27)
 _S31 = np.uint64(31)
 _S11 = np.uint64(11)
 _INV53 = 1.0 / 9007199254740992.0
+
+NORMAL_BLOCK = 128  # draws per refill of a loop's buffer (measured: 64 costs ~1 ns a draw more)
+_BUCKETS = 32  # classes of the cosine's argument (by 32nds of a turn) whose calls are made together
 
 
 @numba.njit(cache=True)
@@ -58,3 +64,48 @@ def normal_sequence(seed: int, case_index: int, n: int) -> np.ndarray:
     out = np.empty(int(n))
     _fill(state, out)
     return out
+
+
+@numba.njit(cache=True)
+def normal_block() -> tuple[np.ndarray, np.ndarray]:
+    """The scratch of :func:`fill_normals`: ``(buf, order)``, float64 ``(2 NORMAL_BLOCK,)`` and int64."""
+    return np.empty(2 * NORMAL_BLOCK), np.empty(NORMAL_BLOCK + _BUCKETS + 1, dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def fill_normals(state: np.ndarray, buf: np.ndarray, order: np.ndarray) -> None:
+    """The next ``NORMAL_BLOCK`` draws of :func:`next_normal` into ``buf[:NORMAL_BLOCK]``, bit for bit.
+
+    ``state`` advances as by ``NORMAL_BLOCK`` calls of :func:`next_normal`; ``buf`` and ``order`` come from
+    :func:`normal_block` (the second half of ``buf`` and ``order`` are scratch).
+    """
+    nb = NORMAL_BLOCK
+    u2 = buf[nb:]
+    cnt = order[nb:]
+    s0 = state[0]
+    # Draw i uses the counters s0 + (2i + 1) G and s0 + (2i + 2) G (mod 2^64): written so, the mixing has no
+    # loop-carried dependency and compiles to vector code.
+    for i in range(nb):
+        buf[i] = (float(_mix(s0 + np.uint64(2 * i + 1) * _GOLDEN) >> _S11) + 0.5) * _INV53
+        u2[i] = (float(_mix(s0 + np.uint64(2 * i + 2) * _GOLDEN) >> _S11) + 0.5) * _INV53
+    state[0] = s0 + np.uint64(2 * nb) * _GOLDEN
+    for i in range(nb):
+        buf[i] = math.log(buf[i])
+    for i in range(nb):
+        buf[i] = math.sqrt(-2.0 * buf[i])
+    # The C library's cos branches on the range of its argument: on random arguments the mispredictions are
+    # half its cost. A counting sort by 32nds of a turn makes consecutive calls take the same branches. It
+    # changes no bit: each draw is still sqrt(-2 log u1) * cos(2 pi u2), only the order of the calls differs.
+    for j in range(_BUCKETS + 1):
+        cnt[j] = 0
+    for i in range(nb):
+        cnt[int(u2[i] * _BUCKETS) + 1] += 1
+    for j in range(_BUCKETS):
+        cnt[j + 1] += cnt[j]
+    for i in range(nb):
+        j = int(u2[i] * _BUCKETS)
+        order[cnt[j]] = i
+        cnt[j] += 1
+    for j in range(nb):
+        i = order[j]
+        buf[i] = buf[i] * math.cos(2.0 * math.pi * u2[i])
