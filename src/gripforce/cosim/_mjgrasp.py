@@ -28,7 +28,7 @@ from gripforce.sim.engine import (
     window_metrics,
 )
 from gripforce.sim.grasp_engine import _grasp_metrics
-from gripforce.sim.noise import next_normal
+from gripforce.sim.noise import NORMAL_BLOCK, fill_normals, normal_block
 from gripforce.sim.supervisor import HOLD, SQUEEZE, grasp_sample
 
 __all__ = ["grasp_loop"]
@@ -52,6 +52,8 @@ def grasp_loop(fns: tuple, lay: np.ndarray, h: float, gap: float, ctrl: np.ndarr
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = seed
+    zbuf, zord = normal_block()  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn ahead a block at a time
+    jz = NORMAL_BLOCK
     y_all = np.empty(max(n, 1))
     u_all = np.empty(max(n, 1))
     i_all = np.empty(max(n, 1))
@@ -78,7 +80,11 @@ def grasp_loop(fns: tuple, lay: np.ndarray, h: float, gap: float, ctrl: np.ndarr
             break
         y_s = y_true
         if noise_std > 0.0:
-            y_s += noise_std * next_normal(rng)
+            if jz == NORMAL_BLOCK:
+                fill_normals(rng, zbuf, zord)
+                jz = 0
+            y_s += noise_std * zbuf[jz]
+            jz += 1
         if quant > 0.0:
             y_s = quantize(y_s, quant)
         if delay > 0:

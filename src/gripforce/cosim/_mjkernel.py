@@ -28,7 +28,7 @@ from gripforce.sim.engine import (
     quantize,
     window_metrics,
 )
-from gripforce.sim.noise import next_normal
+from gripforce.sim.noise import NORMAL_BLOCK, fill_normals, normal_block
 from gripforce.sim.sample import controller_sample
 
 # The int64 layout array: addresses, integrator, substeps and the indices the loops read and write.
@@ -159,6 +159,8 @@ def closed_loop(fns: tuple, lay: np.ndarray, h: float, gap: float, ctrl: np.ndar
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = seed
+    zbuf, zord = normal_block()  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn ahead a block at a time
+    jz = NORMAL_BLOCK
     n_m = n - k_m0
     y_win = np.empty(max(n_m, 1))
     u_win = np.empty(max(n_m, 1))
@@ -179,7 +181,11 @@ def closed_loop(fns: tuple, lay: np.ndarray, h: float, gap: float, ctrl: np.ndar
         # The sensor model of engine.run_case: noise, then quantisation, then delay.
         y_s = y_true
         if noise_std > 0.0:
-            y_s += noise_std * next_normal(rng)
+            if jz == NORMAL_BLOCK:
+                fill_normals(rng, zbuf, zord)
+                jz = 0
+            y_s += noise_std * zbuf[jz]
+            jz += 1
         if quant > 0.0:
             y_s = quantize(y_s, quant)
         if delay > 0:

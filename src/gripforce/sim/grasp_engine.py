@@ -28,7 +28,7 @@ from gripforce.sim.engine import (
     quantize,
     window_metrics,
 )
-from gripforce.sim.noise import case_seed, next_normal
+from gripforce.sim.noise import NORMAL_BLOCK, case_seed, fill_normals, normal_block
 from gripforce.sim.plants import (
     plant_current,
     plant_encoder,
@@ -168,6 +168,8 @@ def run_grasp_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out:
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = case_seed(b.seed, b.case_index[i])
+    zbuf, zord = normal_block()  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn ahead a block at a time
+    jz = NORMAL_BLOCK
     y_all = np.empty(max(n, 1))
     u_all = np.empty(max(n, 1))
     i_all = np.empty(max(n, 1))
@@ -193,7 +195,11 @@ def run_grasp_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out:
             break
         y_s = y_true
         if noise_std > 0.0:
-            y_s += noise_std * next_normal(rng)
+            if jz == NORMAL_BLOCK:
+                fill_normals(rng, zbuf, zord)
+                jz = 0
+            y_s += noise_std * zbuf[jz]
+            jz += 1
         if quant > 0.0:
             y_s = quantize(y_s, quant)
         if delay > 0:
