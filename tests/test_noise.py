@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from gripforce.params import SOFT, Gripper
-from gripforce.sim.noise import NORMAL_BLOCK, case_seed, fill_normals, next_normal, normal_block, normal_sequence
+from gripforce.sim.noise import NORMAL_BLOCK, NORMAL_ORDER, case_seed, fill_normals, next_normal, normal_sequence
 from gripforce.simulate import Grasp, Protocol, Scenario, Sensor, SimulationConfig, simulate, simulate_batch
 
 MASK = (1 << 64) - 1
@@ -62,7 +62,7 @@ def test_block_draws_are_next_normal_bit_for_bit(seed: int, case: int) -> None:
     as many ``next_normal`` calls leave it."""
     blocks = 20
     state = np.array([case_seed(seed, case)], dtype=np.uint64)
-    buf, order = normal_block()
+    buf, order = np.empty(2 * NORMAL_BLOCK), np.empty(NORMAL_ORDER, dtype=np.int64)
     got = []
     for _ in range(blocks):
         fill_normals(state, buf, order)

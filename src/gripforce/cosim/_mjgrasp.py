@@ -28,7 +28,7 @@ from gripforce.sim.engine import (
     window_metrics,
 )
 from gripforce.sim.grasp_engine import _grasp_metrics
-from gripforce.sim.noise import NORMAL_BLOCK, fill_normals, normal_block
+from gripforce.sim.noise import NORMAL_BLOCK, NORMAL_ORDER, fill_normals
 from gripforce.sim.supervisor import HOLD, SQUEEZE, grasp_sample
 
 __all__ = ["grasp_loop"]
@@ -52,7 +52,8 @@ def grasp_loop(fns: tuple, lay: np.ndarray, h: float, gap: float, ctrl: np.ndarr
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = seed
-    zbuf, zord = normal_block()  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn ahead a block at a time
+    zbuf = np.empty(2 * NORMAL_BLOCK)  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn a block ahead
+    zord = np.empty(NORMAL_ORDER, dtype=np.int64)
     jz = NORMAL_BLOCK
     y_all = np.empty(max(n, 1))
     u_all = np.empty(max(n, 1))

@@ -28,7 +28,7 @@ from gripforce.sim.engine import (
     quantize,
     window_metrics,
 )
-from gripforce.sim.noise import NORMAL_BLOCK, fill_normals, normal_block
+from gripforce.sim.noise import NORMAL_BLOCK, NORMAL_ORDER, fill_normals
 from gripforce.sim.sample import controller_sample
 
 # The int64 layout array: addresses, integrator, substeps and the indices the loops read and write.
@@ -159,7 +159,8 @@ def closed_loop(fns: tuple, lay: np.ndarray, h: float, gap: float, ctrl: np.ndar
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = seed
-    zbuf, zord = normal_block()  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn ahead a block at a time
+    zbuf = np.empty(2 * NORMAL_BLOCK)  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn a block ahead
+    zord = np.empty(NORMAL_ORDER, dtype=np.int64)
     jz = NORMAL_BLOCK
     n_m = n - k_m0
     y_win = np.empty(max(n_m, 1))

@@ -22,7 +22,7 @@ from numba.extending import intrinsic, overload
 
 from gripforce.layout import record
 from gripforce.metrics import N_METRICS, force_metrics_exact_into, force_metrics_into
-from gripforce.sim.noise import NORMAL_BLOCK, case_seed, fill_normals, normal_block
+from gripforce.sim.noise import NORMAL_BLOCK, NORMAL_ORDER, case_seed, fill_normals
 from gripforce.sim.plants import plant_current, plant_encoder, plant_force, plant_start, plant_step
 from gripforce.sim.sample import controller_sample
 
@@ -218,7 +218,8 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = case_seed(b.seed, b.case_index[i])
-    zbuf, zord = normal_block()  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn ahead a block at a time
+    zbuf = np.empty(2 * NORMAL_BLOCK)  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn a block ahead
+    zord = np.empty(NORMAL_ORDER, dtype=np.int64)
     jz = NORMAL_BLOCK
     n_m = n - k_m0
     y_win = np.empty(max(n_m, 1))

@@ -28,7 +28,7 @@ from gripforce.sim.engine import (
     quantize,
     window_metrics,
 )
-from gripforce.sim.noise import NORMAL_BLOCK, case_seed, fill_normals, normal_block
+from gripforce.sim.noise import NORMAL_BLOCK, NORMAL_ORDER, case_seed, fill_normals
 from gripforce.sim.plants import (
     plant_current,
     plant_encoder,
@@ -168,7 +168,8 @@ def run_grasp_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out:
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = case_seed(b.seed, b.case_index[i])
-    zbuf, zord = normal_block()  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn ahead a block at a time
+    zbuf = np.empty(2 * NORMAL_BLOCK)  # the stream's next draws (zbuf[jz:NORMAL_BLOCK]), drawn a block ahead
+    zord = np.empty(NORMAL_ORDER, dtype=np.int64)
     jz = NORMAL_BLOCK
     y_all = np.empty(max(n, 1))
     u_all = np.empty(max(n, 1))

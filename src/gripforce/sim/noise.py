@@ -4,7 +4,7 @@ A counter-free splitmix64 stream per case, turned into standard normals by Boxâ€
 derives from ``(seed, case_index)`` only, so results do not depend on batch size, chunking or backend.
 
 :func:`next_normal` is the definition (the C translator reads it). The simulation loops draw the same values a
-block at a time with :func:`fill_normals`, which costs about 40 % less per draw (docs/performance.md).
+block at a time with :func:`fill_normals`, a third cheaper per draw (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["NORMAL_BLOCK", "case_seed", "fill_normals", "normal_block", "normal_sequence"]
+__all__ = ["NORMAL_BLOCK", "NORMAL_ORDER", "case_seed", "fill_normals", "normal_sequence"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -27,6 +27,7 @@ _INV53 = 1.0 / 9007199254740992.0
 
 NORMAL_BLOCK = 128  # draws per refill of a loop's buffer (measured: 64 costs ~1 ns a draw more)
 _BUCKETS = 32  # classes of the cosine's argument (by 32nds of a turn) whose calls are made together
+NORMAL_ORDER = NORMAL_BLOCK + _BUCKETS + 1  # the length of fill_normals' int64 scratch
 
 
 @numba.njit(cache=True)
@@ -67,17 +68,11 @@ def normal_sequence(seed: int, case_index: int, n: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def normal_block() -> tuple[np.ndarray, np.ndarray]:
-    """The scratch of :func:`fill_normals`: ``(buf, order)``, float64 ``(2 NORMAL_BLOCK,)`` and int64."""
-    return np.empty(2 * NORMAL_BLOCK), np.empty(NORMAL_BLOCK + _BUCKETS + 1, dtype=np.int64)
-
-
-@numba.njit(cache=True)
 def fill_normals(state: np.ndarray, buf: np.ndarray, order: np.ndarray) -> None:
     """The next ``NORMAL_BLOCK`` draws of :func:`next_normal` into ``buf[:NORMAL_BLOCK]``, bit for bit.
 
-    ``state`` advances as by ``NORMAL_BLOCK`` calls of :func:`next_normal`; ``buf`` and ``order`` come from
-    :func:`normal_block` (the second half of ``buf`` and ``order`` are scratch).
+    ``state`` advances as by ``NORMAL_BLOCK`` calls of :func:`next_normal`. ``buf`` is float64
+    ``(2 NORMAL_BLOCK,)``, its second half scratch; ``order`` is int64 ``(NORMAL_ORDER,)``, scratch.
     """
     nb = NORMAL_BLOCK
     u2 = buf[nb:]
