@@ -7,6 +7,8 @@
 2. The grasp protocol's throughput: a batch of grasp cases (every case a different gap, approach speed and seed,
    the realistic gripper with L_a, a current limit and an encoder, 0.01 N noise) through the parallel kernel
    in-process, in case-steps per second of wall time, best of ``--repeat``. Target: >= 2.5e7 on 2 cores.
+3. The sensor noise's cost (issue #18, item 3): the grasp batch of 2 without noise and with 0.01 N, through the
+   serial kernel alone (packed once; thread CPU time, best of ``--repeat``, interleaved), in ns per case-step.
 
 The load average is printed before and after: on a shared machine the throughput scales with the cores we get.
 
@@ -21,7 +23,9 @@ import time
 
 import numpy as np
 
+from gripforce.metrics import N_METRICS
 from gripforce.params import HARD, SOFT, Gripper
+from gripforce.sim import engine, grasp_engine
 from gripforce.sim.grasp_case import pack_grasp_batch
 from gripforce.simulate import Grasp, Protocol, Scenario, Sensor, SimulationConfig, simulate_batch
 
@@ -53,16 +57,20 @@ def contact_check_ratio(cases: int, repeat: int) -> tuple[float, int]:
     return t_h / t_l, int(r_l.steps.sum())
 
 
+def _grasp_batch(cases: int, noise_N: float = 0.01) -> list[Scenario]:
+    rng = np.random.default_rng(1)
+    g = Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048)
+    return [Scenario(controller="sta", workpiece=SOFT if i % 2 else HARD, gripper=g,
+                     sensor=Sensor(noise_std_N=noise_N, seed=i),
+                     grasp=Grasp(gap_m=float(rng.uniform(0.0, 0.01)),
+                                 approach_speed_m_per_s=float(rng.uniform(0.02, 0.2)), duration_s=1.0))
+            for i in range(cases)]
+
+
 def grasp_rate(cases: int, repeat: int) -> tuple[float, int, float, float, float]:
     """Case-steps per second of wall time of a grasp batch on the parallel kernel, the steps per case, the wall
     time, case-steps per CPU-second, and the packing time (Python, included in the wall time)."""
-    rng = np.random.default_rng(1)
-    g = Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048)
-    scs = [Scenario(controller="sta", workpiece=SOFT if i % 2 else HARD, gripper=g,
-                    sensor=Sensor(noise_std_N=0.01, seed=i),
-                    grasp=Grasp(gap_m=float(rng.uniform(0.0, 0.01)),
-                                approach_speed_m_per_s=float(rng.uniform(0.02, 0.2)), duration_s=1.0))
-           for i in range(cases)]
+    scs = _grasp_batch(cases)
     r = simulate_batch(scs)  # compile and warm up
     done = int(r.steps.sum())
     t = _best(lambda: simulate_batch(scs), repeat, time.perf_counter)
@@ -73,6 +81,35 @@ def grasp_rate(cases: int, repeat: int) -> tuple[float, int, float, float, float
     return done / t, done // cases, t, done / cpu, t_pack
 
 
+def noise_cost(cases: int, repeat: int) -> tuple[float, float]:
+    """Thread CPU ns per case-step of the serial grasp kernel alone: ``(noise-free, 0.01 N noise)``."""
+    kernels = {}
+    for noise in (0.0, 0.01):
+        b = pack_grasp_batch(_grasp_batch(cases, noise))
+
+        def run(b=b) -> float:
+            # the state records are in/out: every run starts from copies of the packed ones
+            bb = b._replace(**{f: getattr(b, f).copy() for f in ("plant_state", "es", "eo", "cs", "co", "gs")})
+            out = grasp_engine.GraspOutputs(trace=np.empty((0, b.n, engine.N_SIG)),
+                                            metrics=np.empty((cases, N_METRICS)),
+                                            grasp=np.empty((cases, grasp_engine.N_GRASP)),
+                                            termination=np.empty(cases, dtype=np.int8),
+                                            steps=np.empty(cases, dtype=np.int64))
+            t0 = time.thread_time()
+            grasp_engine.run_grasp_batch_serial(bb, out)
+            dt = time.thread_time() - t0
+            assert (out.termination == 0).all() and int(out.steps.sum()) == cases * b.n
+            return dt
+
+        run()  # compile and warm up
+        kernels[noise] = (run, cases * b.n)
+    best = {noise: np.inf for noise in kernels}
+    for _ in range(repeat):  # interleaved
+        for noise, (run, _steps) in kernels.items():
+            best[noise] = min(best[noise], run())
+    return 1e9 * best[0.0] / kernels[0.0][1], 1e9 * best[0.01] / kernels[0.01][1]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=256, help="cases per batch (default 256)")
@@ -81,6 +118,7 @@ def main() -> None:
     load0 = os.getloadavg()
     ratio, steps = contact_check_ratio(max(2, a.cases // 8), a.repeat)
     rate, per_case, t, per_cpu, t_pack = grasp_rate(a.cases, a.repeat)
+    ns_free, ns_noisy = noise_cost(max(2, a.cases // 8), a.repeat)
     load1 = os.getloadavg()
     print(f"cores: {os.cpu_count()}, load average (1, 5, 15 min) before {load0[0]:.2f} {load0[1]:.2f} "
           f"{load0[2]:.2f}, after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
@@ -90,6 +128,8 @@ def main() -> None:
           f"(target >= 2.5e7 on 2 cores); {per_cpu:.3g} case-steps per CPU-second, so "
           f"{per_cpu * (os.cpu_count() or 1):.3g} case-steps/s with all {os.cpu_count()} cores to itself; "
           f"packing {t_pack:.3f} s of the wall time")
+    print(f"3. noise cost, serial grasp kernel: {ns_free:.1f} ns per case-step noise-free, {ns_noisy:.1f} with 0.01 N "
+          f"(ratio {ns_noisy / ns_free:.3f}; thread CPU time)")
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ the default was before the hybrid plant: run it against an older checkout's defa
     python benchmarks/bench_sweep.py                      # 1e2, 1e3, 1e4 cases, in-process and Dask LocalCluster
     python benchmarks/bench_sweep.py --rss-cases 1000,100000   # also the peak RSS of sweeps (subprocesses)
     python benchmarks/bench_sweep.py --profile            # where the time of one chunk goes
+    python benchmarks/bench_sweep.py --base paper --noise 0.01 --no-dask --repeat 3
+                                    # also the same sweeps with 0.01 N sensor noise, interleaved: the noise's cost
 
 End to end means what ``gripforce sweep`` does: build the scenarios, discretise the plants, run the compiled
 kernel, write the Parquet parts atomically with their SHA-256 records, and assemble results.parquet from verified
@@ -36,21 +38,22 @@ STEPS_PER_CASE = 20_000  # 2 s at Ts = 1e-4
 BASE = "default"
 
 
-def _base():
-    """The base scenario of ``--base`` (None: the package's default)."""
+def _base(noise_N: float = 0.0):
+    """The base scenario of ``--base`` (None: the package's default), with ``noise_N`` of sensor noise."""
+    from gripforce.simulate import Scenario, Sensor, SimulationConfig
+
     if BASE == "default":
-        return None
-    from gripforce.simulate import Scenario, SimulationConfig
+        return Scenario(sensor=Sensor(noise_std_N=noise_N)) if noise_N > 0.0 else None
+    return Scenario(controller="vss-ao", simulation=SimulationConfig(plant="linear"),
+                    sensor=Sensor(noise_std_N=noise_N))
 
-    return Scenario(controller="vss-ao", simulation=SimulationConfig(plant="linear"))
 
-
-def _run(n: int, out: str, client=None, chunk_size: int | None = None) -> dict:
+def _run(n: int, out: str, client=None, chunk_size: int | None = None, noise_N: float = 0.0) -> dict:
     from gripforce.sweep import sweep
 
     t0 = time.perf_counter()
     c0 = os.times()
-    r = sweep(_base(), monte_carlo=n, seed=1, out=out, client=client, chunk_size=chunk_size, progress=False)
+    r = sweep(_base(noise_N), monte_carlo=n, seed=1, out=out, client=client, chunk_size=chunk_size, progress=False)
     wall = time.perf_counter() - t0
     c1 = os.times()
     cpu = (c1.user - c0.user) + (c1.system - c0.system)
@@ -157,6 +160,9 @@ def main() -> None:
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--noise", type=float, default=0.0,
+                    help="also run the in-process sweeps with this sensor noise [N], interleaved, and print the ratio")
+    ap.add_argument("--repeat", type=int, default=1, help="in-process sweeps: the best of this many runs")
     ap.add_argument("--child", nargs=2, metavar=("N", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     global BASE
@@ -177,9 +183,27 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         _run(4, os.path.join(d, "warm"))  # compile / load the numba cache: the parallel loop (one chunk) ...
         _run(8, os.path.join(d, "warm-chunks"), chunk_size=2)  # ... and the serial kernel (a chunk per thread)
-        rows = [_run(n, os.path.join(d, f"in-{n}")) for n in sizes]
-        print("in-process (a chunk per core, each in a thread on the serial kernel):")
+        if args.noise > 0.0:
+            _run(4, os.path.join(d, "warm-noise"), noise_N=args.noise)
+            _run(8, os.path.join(d, "warm-noise-chunks"), chunk_size=2, noise_N=args.noise)
+        rows, nrows = [], []
+        for n in sizes:
+            best: dict[float, dict] = {}
+            for rep in range(args.repeat):  # interleaved, so that a change of load hits both
+                for noise in (0.0, args.noise) if args.noise > 0.0 else (0.0,):
+                    r = _run(n, os.path.join(d, f"in-{n}-{noise}-{rep}"), noise_N=noise)
+                    if noise not in best or r["wall_s"] < best[noise]["wall_s"]:
+                        best[noise] = r
+            rows.append(best[0.0])
+            if args.noise > 0.0:
+                nrows.append(best[args.noise])
+        print(f"in-process (a chunk per core, each in a thread on the serial kernel; best of {args.repeat}):")
         _print_rows("in-process", rows)
+        if nrows:
+            _print_rows(f"{args.noise:g} N noise", nrows)
+            for r0, r1 in zip(rows, nrows, strict=True):
+                print(f"  noisy / noise-free, {r0['cases']:>7d} cases: wall {r1['wall_s'] / r0['wall_s']:.3f}, "
+                      f"CPU {r1['cpu_s'] / r0['cpu_s']:.3f}")
         if not args.no_dask:
             from distributed import Client, LocalCluster
 
