@@ -91,7 +91,7 @@ def count(binary: Path, out_file: Path) -> dict[str, dict[str, int]]:
     dis = _disassembly(binary)
     table: dict[str, dict[str, int]] = {}
     for fn, counts in per_fn.items():
-        row = collections.Counter()
+        row: collections.Counter[str] = collections.Counter()
         for a, c in counts.items():
             if a not in dis:  # not the binary's code (libc, libm, the loader)
                 continue
@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
                         "./example"], cwd=d, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         table = count(d / "example", d / "cg.out")
     libm = table.pop("libm calls")
-    total = collections.Counter()
+    total: collections.Counter[str] = collections.Counter()
     print(f"{args.controller} + {args.estimator}, linear plant, reference protocol: {n} samples "
           f"(per sample, averaged over the whole protocol)")
     print(f"{'function':28s} {'instr':>8s} {'flops':>8s} {'div':>6s} {'loads':>8s} {'stores':>8s}")
