@@ -211,10 +211,10 @@ def run_case(b: Any, i: int, record: bool, trace: np.ndarray, metrics_out: np.nd
     pl = b.plant[i]
     ps = b.plant_state[i]
     x0, x1, x2, x3, x4, x5 = plant_start(pl, ps)
-    # Scratch arrays owned here and indexed in this loop only (no call takes them but next_normal, which is not
-    # inlined): no reference counting per step, so no need to borrow them. That is also why the sensor model
-    # below is written out in each loop (grasp, MuJoCo) rather than shared: passed to an inlined helper, these
-    # arrays are reference counted every step (measured: 10-20 % per step on the reference protocol).
+    # Scratch arrays owned here and indexed in this loop only (no call takes them but fill_normals, out of line and
+    # once per NORMAL_BLOCK samples): no reference counting per step, so no need to borrow them. That is also why
+    # the sensor model below is written out in each loop (grasp, MuJoCo) rather than shared: passed to an inlined
+    # helper, these arrays are reference counted every step (measured: 10-20 % per step on the reference protocol).
     ring = np.zeros(delay + 1)
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = case_seed(b.seed, b.case_index[i])
