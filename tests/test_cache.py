@@ -59,3 +59,22 @@ def test_the_notice_names_each_plant_kernel(monkeypatch):
     (k_lin, w_lin, e_lin), (k_hyb, w_hyb, e_hyb) = seen
     assert k_lin != k_hyb and "linear plant" in w_lin and "hybrid plant" in w_hyb
     assert e_hyb > e_lin  # bench_coldstart: about 20 s against 11 s of CPU on the 2-core machine
+
+
+def test_svml_is_reported(monkeypatch, caplog):
+    """With Intel's SVML numba would vectorise the noise's log and cos with other bits than the C library's: the
+    package says so at import (this machine's numba has no SVML: the flag is forced both ways)."""
+    import logging
+
+    import numba
+
+    from gripforce import _cache
+
+    monkeypatch.setattr(numba.config, "USING_SVML", False, raising=False)
+    with caplog.at_level(logging.WARNING, logger="gripforce"):
+        assert _cache.check_vector_math() is False
+    assert not caplog.records
+    monkeypatch.setattr(numba.config, "USING_SVML", True, raising=False)
+    with caplog.at_level(logging.WARNING, logger="gripforce"):
+        assert _cache.check_vector_math() is True
+    assert "NUMBA_DISABLE_INTEL_SVML=1" in caplog.text

@@ -22,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["cache_dir", "compiled", "compiling_notice", "configure", "source_hash"]
+__all__ = ["cache_dir", "check_vector_math", "compiled", "compiling_notice", "configure", "source_hash"]
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _KEEP = 4  # cache directories kept besides the current one
@@ -118,6 +118,24 @@ def configure() -> None:
 
     _writable: set[str] = set()
     impl._locator_classes.insert(0, _SourceKeyedLocator)
+    check_vector_math()
+
+
+def check_vector_math() -> bool:
+    """Warn (logger ``gripforce``) if numba uses Intel's SVML; return whether it does.
+
+    With SVML (installed through ``icc_rt``), numba vectorises loops that call ``log``, ``sin`` or ``cos`` (the
+    noise's block draws, the multisine) with SVML's functions, whose last bits differ from the C library's:
+    results would no longer equal the generated C, nor another machine's, bit for bit.
+    """
+    import numba
+
+    if not getattr(numba.config, "USING_SVML", False):
+        return False
+    _log.warning("numba uses Intel SVML: vectorised log/sin/cos differ from the C library's in the last bits, so "
+                 "results will not equal the generated C bit for bit; set NUMBA_DISABLE_INTEL_SVML=1 before "
+                 "importing numba to keep them equal")
+    return True
 
 
 def compiling_notice(key: str, what: str, estimate_s: float = 10.0) -> None:
