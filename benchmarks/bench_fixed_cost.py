@@ -6,7 +6,9 @@ the child from ``os.wait4``), after warm-up runs that fill the compiled-code cac
 - ``gripforce simulate --json``: the reference protocol, one case (target: at most 0.5 s wall);
 - ``gripforce sweep --monte-carlo 1000 --seed 1 --out DIR --json``: 1,000 cases, with the heatmaps written
   (the default; target: at most 1.5 s wall on 2 cores);
-- ``python -c "import gripforce"`` and ``python -c pass``: the floor under both.
+- ``python -c "import gripforce"`` and ``python -c pass``: the floor under both;
+- the numba floor: one trivial cached ``numba.njit`` function loaded from the cache in a fresh process, with
+  scipy importable and hidden; and ``simulate --json`` with scipy hidden (as on an install without extras).
 
 The machine may be shared, so each command runs ``--repeat`` times and the minimum and the median are printed,
 with the CPU time (less sensitive to other load than wall time) and the load average. With ``--baseline-src
@@ -30,6 +32,20 @@ import time
 SIMULATE = ["-m", "gripforce", "simulate", "--json"]
 SWEEP = ["-m", "gripforce", "sweep", "--monte-carlo", "1000", "--seed", "1", "--json", "--out"]
 IMPORT = ["-c", "import gripforce"]
+# The floor under any numba-compiled command: one trivial cached function, loaded from numba's cache in a fresh
+# process (numba's import, its target registries on first use, and its BLAS check, which imports scipy.linalg
+# when scipy is installed). "no scipy" hides scipy from the process, as on an install without the extras.
+FLOOR = """import numba
+
+
+@numba.njit(cache=True)
+def f(x):
+    return x + 1.0
+
+
+f(1.0)
+"""
+NO_SCIPY = "import sys; sys.modules['scipy'] = None"
 PYTHON = ["-c", "pass"]
 
 
@@ -73,16 +89,23 @@ def main() -> None:
     sources = {"this": None}
     if args.baseline_src:
         sources["baseline"] = args.baseline_src
-    commands = {
-        "python -c pass": PYTHON,
-        "import gripforce": IMPORT,
-        "simulate --json": SIMULATE,
-        "sweep 1000 MC + heatmaps": lambda out: [*SWEEP, out],
-    }
     print(f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f} at start; best and median of "
           f"{args.repeat} fresh processes each, warm caches")
     results: dict[tuple[str, str], dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="gf-fixed-cost-") as tmp:
+        floor = os.path.join(tmp, "floor.py")
+        with open(floor, "w") as f:
+            f.write(FLOOR)
+        commands = {
+            "python -c pass": PYTHON,
+            "numba floor": [floor],
+            "numba floor, no scipy": ["-c", f"{NO_SCIPY}; exec(compile(open({floor!r}).read(), {floor!r}, 'exec'))"],
+            "import gripforce": IMPORT,
+            "simulate --json": SIMULATE,
+            "simulate --json, no scipy": ["-c", f"{NO_SCIPY}; from gripforce.cli import main; sys.argv = "
+                                                f"['gripforce', *{SIMULATE[2:]!r}]; raise SystemExit(main())"],
+            "sweep 1000 MC + heatmaps": lambda out: [*SWEEP, out],
+        }
         envs = {name: _env(src, os.path.join(tmp, f"cache-{name}")) for name, src in sources.items()}
         for name, env in envs.items():  # warm-up: compile into each source's own cache, write byte code
             for label, argv in commands.items():
