@@ -2,6 +2,11 @@
 
 Before it listens, the server runs the starting setting once, so that the compiled kernel is loaded (or
 compiled, on a first use) before the first page asks for it.
+
+Each page's websocket sends without Nagle's algorithm (``TCP_NODELAY``). Bokeh writes a message as several
+websocket frames (header, metadata, content, then a header and a frame per binary buffer) and does not set it:
+with Nagle, a frame written while an earlier one waits for its acknowledgement is held back until the browser's
+delayed acknowledgement (40 ms on Linux), which stalled the last buffer of nearly every plot update.
 """
 
 from __future__ import annotations
@@ -9,6 +14,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from gripforce.app.page import AppConfig, Session
 from gripforce.app.run import run_setting
@@ -17,6 +23,18 @@ from gripforce.errors import UsageError
 from gripforce.scenario import Scenario, load_scenario
 
 __all__ = ["app_config", "serve"]
+
+
+def _tornado_app(apps: dict[str, Any], origins: list[str]) -> Any:
+    """Bokeh's Tornado application for ``apps``, its websockets without Nagle's algorithm (module docstring)."""
+    from bokeh.server.tornado import BokehTornado
+
+    class NoDelayTornado(BokehTornado):
+        def new_connection(self, protocol: Any, socket: Any, application_context: Any, session: Any) -> Any:
+            socket.set_nodelay(True)
+            return super().new_connection(protocol, socket, application_context, session)
+
+    return NoDelayTornado(apps, extra_websocket_origins=origins)
 
 
 def app_config(config: str | None = None, sweep: str | None = None) -> AppConfig:
@@ -40,7 +58,6 @@ def serve(*, host: str = "127.0.0.1", port: int = 8000, config: str | None = Non
     from bokeh.application import Application
     from bokeh.application.handlers.function import FunctionHandler
     from bokeh.server.server import BaseServer
-    from bokeh.server.tornado import BokehTornado
     from bokeh.server.util import bind_sockets
     from tornado.httpserver import HTTPServer
     from tornado.ioloop import IOLoop
@@ -55,7 +72,7 @@ def serve(*, host: str = "127.0.0.1", port: int = 8000, config: str | None = Non
     name = f"[{host}]" if ":" in host else host
     origins = [f"{name}:{actual}"] + ([f"localhost:{actual}"] if host in ("127.0.0.1", "::1", "localhost") else [])
     app = Application(FunctionHandler(lambda doc: Session(doc, cfg)))
-    tornado_app = BokehTornado({"/": app}, extra_websocket_origins=origins)
+    tornado_app = _tornado_app({"/": app}, origins)
     http = HTTPServer(tornado_app)
     http.add_sockets(sockets)
     loop = IOLoop.current()
