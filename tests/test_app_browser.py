@@ -129,6 +129,23 @@ def _wait_argv(page, flag: str, value: str) -> list[str]:
     raise AssertionError(f"the command line never showed {flag} {value}: {raw}")
 
 
+_RANGES_JS = """(names) => names.map((n) => {
+  const r = Bokeh.documents[0].get_model_by_name(n).y_range;
+  return [r.start, r.end];
+})"""
+
+
+def _fitted(*traces) -> tuple[float, float]:
+    """The value axis fitted to the whole ``traces`` as the page sends them (float32; NaN is not drawn), 5 % beyond
+    on either side."""
+    import numpy as np
+
+    lo = min(float(np.nanmin(np.asarray(y, dtype=np.float32))) for y in traces)
+    hi = max(float(np.nanmax(np.asarray(y, dtype=np.float32))) for y in traces)
+    pad = 0.05 * (hi - lo)
+    return lo - pad, hi + pad
+
+
 def _same(a: float, b: float | None) -> bool:
     return (b is None and math.isnan(a)) or a == b
 
@@ -182,6 +199,19 @@ def test_live_view_in_chromium(browser, tmp_path):
                 assert _same(v, ref[key]), (key, v, ref[key])
         assert shown["termination"] == "completed"
 
+        # each value axis fits its lines over the whole run (the visible window): the traces of the same setting,
+        # simulated here, not the page's own data
+        from gripforce.app.setting import scenario_of_argv
+        from gripforce.simulate import simulate
+
+        sc_shown = scenario_of_argv(argv)
+        assert sc_shown.sensor.noise_std_N == 0.0  # the measured force equals the true one: not drawn
+        sig = simulate(scenario=sc_shown).signals
+        ranges = page.evaluate(_RANGES_JS, ["gf-plot-force", "gf-plot-input", "gf-plot-sliding"])
+        expected = [_fitted(sig["y_true_N"], sig["y_ref_N"]), _fitted(sig["u_V"]), _fitted(sig["s_N"])]
+        for got, want in zip(ranges, expected, strict=True):
+            assert got == pytest.approx(want, rel=1e-9, abs=1e-15), (ranges, expected)
+
         # a value outside the domain: the CLI's message beside the field, the last result stays
         bad = run(["simulate", "--k-w", "-5", "--json"])
         assert bad.rc == 2
@@ -200,8 +230,6 @@ def test_live_view_in_chromium(browser, tmp_path):
             page.locator(".gf-download button").click()
         path = tmp_path / dl.value.suggested_filename
         dl.value.save_as(path)
-        from gripforce.app.setting import scenario_of_argv
-
         assert load_scenario(str(path)) == scenario_of_argv(argv)
         page.screenshot(path=str(tmp_path / "app.png"), full_page=True)
         assert not errors, errors

@@ -9,6 +9,11 @@ page receives each as its own websocket frame, and on a busy machine every frame
 drawn (estimates the estimator has not, the current the plant has not, the measured force when it equals the
 true one) read an empty source instead. A pan or zoom (Bokeh's ``RangesUpdate``) recomputes the data from the
 full trace kept here.
+
+Each plot's value axis is an explicit range that the page fits to its drawn lines over the visible time window
+(:data:`FIT_JS`) when new data arrive, when the time axis moves and on a reset, before the plot paints: a
+``DataRange1d`` would recompute its bounds over every renderer's data in each paint and send them back to the
+server, one message per plot and update. Zooming is in time only (the value axis always fits).
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from functools import partial
 from typing import Any
 
 import numpy as np
-from bokeh.events import RangesUpdate
+from bokeh.events import RangesUpdate, Reset
 from bokeh.models import ColumnDataSource, CustomJS, GlyphRenderer, Legend, Range1d, Span
 from bokeh.palettes import Category10_10
 from bokeh.plotting import figure
@@ -26,7 +31,7 @@ from bokeh.plotting import figure
 from gripforce.app.decimate import m4_union, window
 from gripforce.app.run import Estimates, LiveRun
 
-__all__ = ["CURRENT_SIGNALS", "TIME_PLOT_TAG", "LivePlots", "truth_html"]
+__all__ = ["CURRENT_SIGNALS", "FIT_JS", "FIT_PAD", "TIME_PLOT_TAG", "LivePlots", "truth_html"]
 
 TIME_PLOT_TAG = "gf-time-plot"
 """Tag of every time plot (the page's script finds them by it to time their redraw)."""
@@ -36,9 +41,42 @@ CURRENT_SIGNALS = ("i_a_A", "current_A")
 spec §2, which has none; the plot appears when a run's trace has one."""
 
 _N_EST = 8  # at most 8 estimates: theta = (a1..a4, b1..b4)
-_TOOLS = "xpan,xwheel_zoom,box_zoom,reset,save"
+_TOOLS = "xpan,xwheel_zoom,xbox_zoom,reset,save"
 _MARGIN = 0.1  # data sent reaches this fraction of the visible span beyond either side (a short pan needs none)
 _FRAME = 90  # pixels of a plot's width outside its frame (axis, toolbar)
+FIT_PAD = 0.05
+"""Margin of a fitted value axis beyond its lines' extent on either side, as a fraction of the extent (Bokeh's
+``DataRange1d`` default, ``range_padding = 0.1`` of the extent in all)."""
+
+FIT_JS = """
+// Fit the value axis of each visible plot to its drawn lines over the visible time window: a sample counts when
+// the line reaches the window from it (the one before the window's start, held by a step, and the one after
+// its end included). Not synchronised: the server does not use the value axes.
+const t = source.data.t;
+const n = t == null ? 0 : t.length;
+for (const [plot, lines] of fits) {
+  if (!plot.visible) continue;
+  const x0 = plot.x_range.start, x1 = plot.x_range.end;
+  let lo = Infinity, hi = -Infinity;
+  for (const [line, col] of lines) {
+    if (line.data_source !== source || !line.visible) continue;
+    const y = source.data[col];
+    for (let i = 0; i < n; i++) {
+      if (t[i] > x1 && (i === 0 || t[i - 1] > x1)) break;
+      if (t[i] < x0 && i + 1 < n && t[i + 1] < x0) continue;
+      const v = y[i];  // a NaN fails both tests
+      if (v < lo) lo = v;
+      if (v > hi) hi = v;
+    }
+  }
+  if (!(lo <= hi)) continue;  // nothing drawn: the axis stays
+  const pad = hi > lo ? pad_frac * (hi - lo) : (lo !== 0 ? pad_frac * Math.abs(lo) : 1);
+  plot.y_range.setv({start: lo - pad, end: hi + pad}, {sync: false});
+}
+"""
+"""The code of the value axes' fit; arguments ``source`` (the lines' data), ``fits`` (a list of ``[plot, [[line,
+column], ...]]``) and ``pad_frac`` (:data:`FIT_PAD`)."""
+
 _FOLLOW = """
 const line = cb_obj.document.get_model_by_id(line_id);
 if (line != null) line.visible = cb_obj.visible;
@@ -62,6 +100,7 @@ class LivePlots:
         self._t = np.zeros(1)
         self._y: dict[str, np.ndarray | None] = {}  # the full trace of each line (None: not drawn)
         self._lines: dict[str, tuple[GlyphRenderer, Any]] = {}  # key -> (line, its legend item)
+        self._plot: dict[str, Any] = {}  # key -> its figure
         self.source = ColumnDataSource(data={})
         # Lines not drawn take their (empty) columns from here: the page then skips them when new data arrive
         self._idle = ColumnDataSource(data={})
@@ -96,13 +135,22 @@ class LivePlots:
         self.source.data = dict(empty)
         for f in self.figures:
             f.on_event(RangesUpdate, self._ranges)
+        fit = CustomJS(args={"source": self.source, "pad_frac": FIT_PAD,
+                             "fits": [[f, [[ln, f"{k}_y"] for k, (ln, _) in self._lines.items() if self._plot[k] is f]]
+                                      for f in self.figures]}, code=FIT_JS)
+        self.source.js_on_change("data", fit)
+        self.x_range.js_on_change("start", fit)
+        self.x_range.js_on_change("end", fit)
+        for f in self.figures:
+            f.js_on_event(Reset, fit)
 
     @property
     def figures(self) -> list:
         return [self.force, self.input, self.sliding, self.estimates, self.current]
 
     def _figure(self, label: str, height: int, name: str):
-        f = figure(width=self.width, height=height, x_range=self.x_range, tools=_TOOLS, toolbar_location="right",
+        f = figure(width=self.width, height=height, x_range=self.x_range, y_range=Range1d(0.0, 1.0), tools=_TOOLS,
+                   toolbar_location="right",
                    name=name, tags=[TIME_PLOT_TAG], output_backend="canvas")
         f.yaxis.axis_label = label
         f.min_border_left = 60
@@ -129,6 +177,7 @@ class LivePlots:
         # found once: Figure.legend scans the figure's renderers on every access
         item = next(it for it in fig.legend[0].items if stand_in in it.renderers)
         self._lines[key] = (line, item)
+        self._plot[key] = fig
 
     # --------------------------------------------------------------------------------------------- updates
     def show(self, run: LiveRun) -> None:
