@@ -146,6 +146,19 @@ def _fitted(*traces) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
+def _check_axes(page, scenario) -> None:
+    """Each value axis fits its lines over the whole run (the visible window): checked against the traces of
+    ``scenario`` simulated here, not against the page's own data."""
+    from gripforce.simulate import simulate
+
+    assert scenario.sensor.noise_std_N == 0.0  # the measured force equals the true one: not drawn
+    sig = simulate(scenario=scenario).signals
+    ranges = page.evaluate(_RANGES_JS, ["gf-plot-force", "gf-plot-input", "gf-plot-sliding"])
+    expected = [_fitted(sig["y_true_N"], sig["y_ref_N"]), _fitted(sig["u_V"]), _fitted(sig["s_N"])]
+    for got, want in zip(ranges, expected, strict=True):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-15), (ranges, expected)
+
+
 def _same(a: float, b: float | None) -> bool:
     return (b is None and math.isnan(a)) or a == b
 
@@ -160,10 +173,11 @@ def test_live_view_in_chromium(browser, tmp_path):
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(server.url)
         page.locator(".gf-metrics-box td.gf-value[data-metric]").first.wait_for(timeout=60000)
-        # every section's controls come up when picked (the controller's gains, generated from its config)
         from gripforce.scenario import Scenario
 
         sc = Scenario()
+        _check_axes(page, sc)  # the data that came with the page are fitted too, before any change
+        # every section's controls come up when picked (the controller's gains, generated from its config)
         gains = [f.name for f in dataclasses.fields(sc.controller_config) if "lo" in f.metadata]
         page.locator(".gf-section-pick button", has_text="controller").click()
         for name in gains:
@@ -199,18 +213,9 @@ def test_live_view_in_chromium(browser, tmp_path):
                 assert _same(v, ref[key]), (key, v, ref[key])
         assert shown["termination"] == "completed"
 
-        # each value axis fits its lines over the whole run (the visible window): the traces of the same setting,
-        # simulated here, not the page's own data
         from gripforce.app.setting import scenario_of_argv
-        from gripforce.simulate import simulate
 
-        sc_shown = scenario_of_argv(argv)
-        assert sc_shown.sensor.noise_std_N == 0.0  # the measured force equals the true one: not drawn
-        sig = simulate(scenario=sc_shown).signals
-        ranges = page.evaluate(_RANGES_JS, ["gf-plot-force", "gf-plot-input", "gf-plot-sliding"])
-        expected = [_fitted(sig["y_true_N"], sig["y_ref_N"]), _fitted(sig["u_V"]), _fitted(sig["s_N"])]
-        for got, want in zip(ranges, expected, strict=True):
-            assert got == pytest.approx(want, rel=1e-9, abs=1e-15), (ranges, expected)
+        _check_axes(page, scenario_of_argv(argv))
 
         # a value outside the domain: the CLI's message beside the field, the last result stays
         bad = run(["simulate", "--k-w", "-5", "--json"])

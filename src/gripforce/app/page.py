@@ -123,6 +123,7 @@ class Session:
         self.info.js_on_change("data", on_info)
         self.plots.source.js_on_change("data", on_data)
         doc.js_on_event(DocumentReady, on_load)
+        doc.js_on_event(DocumentReady, self.plots.fit)
         self.download = Button(label=f"Download {EXPORT_NAME}", width=_SIDE_W - 20, css_classes=["gf-download"])
         self.download.js_on_click(download_script(self.info, EXPORT_NAME))
         # The section picker and the one box that holds the picked section's controls. (A Tabs whose panel's

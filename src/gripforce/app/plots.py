@@ -49,17 +49,16 @@ FIT_PAD = 0.05
 ``DataRange1d`` default, ``range_padding = 0.1`` of the extent in all)."""
 
 FIT_JS = """
-// Fit the value axis of each visible plot to its drawn lines over the visible time window: a sample counts when
-// the line reaches the window from it (the one before the window's start, held by a step, and the one after
-// its end included). Not synchronised: the server does not use the value axes.
+// Fit the value axis of each plot to its drawn lines over the visible time window: a sample counts when the line
+// reaches the window from it (the one before the window's start, held by a step, and the one after its end
+// included). Not synchronised: the server does not use the value axes.
 const t = source.data.t;
 const n = t == null ? 0 : t.length;
 for (const [plot, lines] of fits) {
-  if (!plot.visible) continue;
   const x0 = plot.x_range.start, x1 = plot.x_range.end;
   let lo = Infinity, hi = -Infinity;
   for (const [line, col] of lines) {
-    if (line.data_source !== source || !line.visible) continue;
+    if (line.data_source !== source) continue;  // not drawn (a line hidden by its legend counts, as in DataRange1d)
     const y = source.data[col];
     for (let i = 0; i < n; i++) {
       if (t[i] > x1 && (i === 0 || t[i - 1] > x1)) break;
@@ -135,14 +134,16 @@ class LivePlots:
         self.source.data = dict(empty)
         for f in self.figures:
             f.on_event(RangesUpdate, self._ranges)
-        fit = CustomJS(args={"source": self.source, "pad_frac": FIT_PAD,
+        self.fit = CustomJS(args={"source": self.source, "pad_frac": FIT_PAD,
                              "fits": [[f, [[ln, f"{k}_y"] for k, (ln, _) in self._lines.items() if self._plot[k] is f]]
                                       for f in self.figures]}, code=FIT_JS)
-        self.source.js_on_change("data", fit)
-        self.x_range.js_on_change("start", fit)
-        self.x_range.js_on_change("end", fit)
+        """The value axes' fit (:data:`FIT_JS`); the page also runs it once loaded (data that came with the page
+        raise no change)."""
+        self.source.js_on_change("data", self.fit)
+        self.x_range.js_on_change("start", self.fit)
+        self.x_range.js_on_change("end", self.fit)
         for f in self.figures:
-            f.js_on_event(Reset, fit)
+            f.js_on_event(Reset, self.fit)
 
     @property
     def figures(self) -> list:
