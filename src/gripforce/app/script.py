@@ -10,6 +10,10 @@ waits until every visible time plot has painted: the redraw time runs from the l
 slider handle (``pointerup`` after a ``pointerdown`` on a noUiSlider) to that paint. The result is kept in
 ``window.gf.last`` (and ``window.gf.history``) and shown on the page. Texts that arrive while plots are still to
 paint are written in the frame after them, so that the plots' frame does not lay out the texts as well.
+
+Once the first result is drawn, the page sets the plots' data again, unchanged and not sent, three times in idle
+moments (``gf.warm``), so that the browser has compiled the code that applies and paints new data before the
+first slider release.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ from bokeh.models import ColumnDataSource, CustomJS, Div
 from gripforce.app.plots import TIME_PLOT_TAG
 
 __all__ = ["download_script", "page_scripts"]
+
+_WARM = 3  # replays of the first result (see gf.warm)
 
 _SET = """
 function gf_set(box, html) {
@@ -56,6 +62,7 @@ if (!gf.listening) {
     gf.last = rec;
     gf.history.push(rec);
     gf.pending = null;
+    gf.start_warm();
     if (gf.texts) {  // texts that came with the data: in the next frame, so that the plots' frame has not their layout
       gf.texts = false;
       requestAnimationFrame(gf.apply);
@@ -67,10 +74,25 @@ if (!gf.listening) {
   gf.apply = () => {
     for (const [name, box] of Object.entries(slots)) gf_set(box, info.data[name][0]);
   };
+  // Once the page has drawn its first result, the plots' data are set again, unchanged and not sent to the
+  // server, a few times in idle moments: the browser then has compiled the code that applies and paints new
+  // data before the first slider release (which took 20-40 ms longer than the later ones). A drag or an
+  // update on its way stops it.
+  gf.warm = (left) => {
+    if (left <= 0 || gf.pending != null || gf.dragging) return;
+    gf.replay = {...data.data};  // the data callbacks run later (Bokeh runs CustomJS asynchronously): known by identity
+    data.setv({data: gf.replay}, {check_eq: false, sync: false});
+    setTimeout(() => requestAnimationFrame(() => gf.warm(left - 1)), 30);
+  };
+  gf.start_warm = () => {
+    if (gf.warmed || data.data.t == null || data.data.t.length === 0) return;
+    gf.warmed = true;
+    setTimeout(() => gf.warm(WARM), 100);
+  };
 }
 """
 
-_ON_LOAD = _INIT + "gf.apply();\n"
+_ON_LOAD = _INIT + "gf.apply();\ngf.start_warm();\n"
 
 _ON_INFO = _INIT + """
 if (gf.pending != null) gf.texts = true;  // the plots of the same result are still to paint: after them
@@ -78,6 +100,7 @@ else gf.apply();
 """
 
 _ON_DATA = _INIT + """
+if (cb_obj.data === gf.replay) return;  // the page's own replay, not a result
 const views = [...Bokeh.index.query((v) => v.model.tags != null && v.model.tags.includes(tag) && v.model.visible)];
 for (const v of views) {
   if (v.__gf_timed) continue;
@@ -108,7 +131,7 @@ def page_scripts(info: ColumnDataSource, slots: Mapping[str, Div], out: Div, dat
                  ) -> tuple[CustomJS, CustomJS, CustomJS]:
     """The callbacks for the document's load, for changes of ``info`` (they fill the ``slots``, each from the
     column of its name) and for changes of the plots' ``data`` (it times the redraw into ``out``)."""
-    args = {"info": info, "slots": dict(slots), "out": out}
+    args = {"info": info, "slots": dict(slots), "out": out, "data": data, "WARM": _WARM}
     return (CustomJS(args=args, code=_ON_LOAD), CustomJS(args=args, code=_ON_INFO),
             CustomJS(args={**args, "tag": TIME_PLOT_TAG}, code=_ON_DATA))
 
