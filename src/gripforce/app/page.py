@@ -141,8 +141,8 @@ class Session:
                       Div(text="<b>export</b>: the equivalent command line"), sl["command"], self.download,
                       sl["toml"], width=_SIDE_W)
         controls = column(self.section_pick, self.section_box, width=_CONTROLS_W)
-        figs = self.plots.figures  # the true values under the estimates' plot
-        live = row(controls, column(sl["status"], self.redraw, *figs[:4], sl["truth"], *figs[4:]), side)
+        # the true values under the estimates' plot
+        live = row(controls, column(sl["status"], self.redraw, self.plots.grid, sl["truth"], self.plots.current), side)
         self.robust = RobustView(self.open_case, cfg.sweep)
         self.tabs = Tabs(tabs=[TabPanel(child=live, title="Live"), TabPanel(child=self.robust.layout,
                                                                             title="Robustness")])

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 from bokeh.events import RangesUpdate, Reset
+from bokeh.layouts import gridplot
 from bokeh.models import ColumnDataSource, CustomJS, GlyphRenderer, Legend, Range1d, Span
 from bokeh.palettes import Category10_10
 from bokeh.plotting import figure
@@ -44,6 +45,7 @@ _N_EST = 8  # at most 8 estimates: theta = (a1..a4, b1..b4)
 _TOOLS = "xpan,xwheel_zoom,xbox_zoom,reset,save"
 _MARGIN = 0.1  # data sent reaches this fraction of the visible span beyond either side (a short pan needs none)
 _FRAME = 90  # pixels of a plot's width outside its frame (axis, toolbar)
+_TOOLBAR = 30  # pixels of a vertical toolbar's width
 FIT_PAD = 0.05
 """Margin of a fitted value axis beyond its lines' extent on either side, as a fraction of the extent (Bokeh's
 ``DataRange1d`` default, ``range_padding = 0.1`` of the extent in all)."""
@@ -134,6 +136,12 @@ class LivePlots:
         self.source.data = dict(empty)
         for f in self.figures:
             f.on_event(RangesUpdate, self._ranges)
+        # One toolbar beside the four plots that every update redraws, not one each: fewer page elements to position
+        # and style on each paint (measured: the four paints 2 ms shorter, docs/app.md)
+        for f in self.figures[:4]:
+            f.width = self.width - _TOOLBAR  # the toolbar leaves the plot: its frame keeps its width
+        self.grid = gridplot([[f] for f in self.figures[:4]], merge_tools=True, toolbar_location="right")
+        """The force, input, sliding and estimates plots under one toolbar (the current's has its own)."""
         self.fit = CustomJS(args={"source": self.source, "pad_frac": FIT_PAD,
                              "fits": [[f, [[ln, f"{k}_y"] for k, (ln, _) in self._lines.items() if self._plot[k] is f]]
                                       for f in self.figures]}, code=FIT_JS)
