@@ -248,10 +248,10 @@ def test_live_view_in_chromium(browser, tmp_path):
     assert max(times) < 2000.0, record  # a redraw that takes seconds is broken whatever the load
     # The 100 ms budget holds on an otherwise idle machine; a machine busier than its cores (other jobs running)
     # measures them, not the page: the times are then recorded (redraw.json) and not judged.
-    # Not yet shown to hold: since the redraw was reworked (legends no longer rebuilt, one shared time column, texts
-    # after the plots) this 2-core machine has not been idle; with two other jobs at full CPU the medians were
-    # 106-147 ms (126-226 ms before the rework, run alternately; docs/app.md). Until a run on an idle machine
-    # meets it, a median over budget there is reported as an expected failure with the figures.
+    # Not yet shown to hold with margin: since the second rework (no Nagle on the websocket, value axes fitted in
+    # the page, the first result replayed, one toolbar) this 2-core machine has not been idle; with other jobs
+    # running (1-minute load 1.7-3.7) the medians were 78-114 ms, against 109-134 ms before, run alternately
+    # (docs/app.md). Until runs on an idle machine meet it, a median over budget there is an expected failure.
     if os.getloadavg()[0] <= (os.cpu_count() or 1) and statistics.median(times) > BUDGET_MS:
         pytest.xfail(f"issue #17's {BUDGET_MS:g} ms slider-to-redraw budget not met: {record}")
 
