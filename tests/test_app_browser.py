@@ -129,6 +129,36 @@ def _wait_argv(page, flag: str, value: str) -> list[str]:
     raise AssertionError(f"the command line never showed {flag} {value}: {raw}")
 
 
+_RANGES_JS = """(names) => names.map((n) => {
+  const r = Bokeh.documents[0].get_model_by_name(n).y_range;
+  return [r.start, r.end];
+})"""
+
+
+def _fitted(*traces) -> tuple[float, float]:
+    """The value axis fitted to the whole ``traces`` as the page sends them (float32; NaN is not drawn), 5 % beyond
+    on either side."""
+    import numpy as np
+
+    lo = min(float(np.nanmin(np.asarray(y, dtype=np.float32))) for y in traces)
+    hi = max(float(np.nanmax(np.asarray(y, dtype=np.float32))) for y in traces)
+    pad = 0.05 * (hi - lo)
+    return lo - pad, hi + pad
+
+
+def _check_axes(page, scenario) -> None:
+    """Each value axis fits its lines over the whole run (the visible window): checked against the traces of
+    ``scenario`` simulated here, not against the page's own data."""
+    from gripforce.simulate import simulate
+
+    assert scenario.sensor.noise_std_N == 0.0  # the measured force equals the true one: not drawn
+    sig = simulate(scenario=scenario).signals
+    ranges = page.evaluate(_RANGES_JS, ["gf-plot-force", "gf-plot-input", "gf-plot-sliding"])
+    expected = [_fitted(sig["y_true_N"], sig["y_ref_N"]), _fitted(sig["u_V"]), _fitted(sig["s_N"])]
+    for got, want in zip(ranges, expected, strict=True):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-15), (ranges, expected)
+
+
 def _same(a: float, b: float | None) -> bool:
     return (b is None and math.isnan(a)) or a == b
 
@@ -143,10 +173,11 @@ def test_live_view_in_chromium(browser, tmp_path):
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(server.url)
         page.locator(".gf-metrics-box td.gf-value[data-metric]").first.wait_for(timeout=60000)
-        # every section's controls come up when picked (the controller's gains, generated from its config)
         from gripforce.scenario import Scenario
 
         sc = Scenario()
+        _check_axes(page, sc)  # the data that came with the page are fitted too, before any change
+        # every section's controls come up when picked (the controller's gains, generated from its config)
         gains = [f.name for f in dataclasses.fields(sc.controller_config) if "lo" in f.metadata]
         page.locator(".gf-section-pick button", has_text="controller").click()
         for name in gains:
@@ -182,6 +213,10 @@ def test_live_view_in_chromium(browser, tmp_path):
                 assert _same(v, ref[key]), (key, v, ref[key])
         assert shown["termination"] == "completed"
 
+        from gripforce.app.setting import scenario_of_argv
+
+        _check_axes(page, scenario_of_argv(argv))
+
         # a value outside the domain: the CLI's message beside the field, the last result stays
         bad = run(["simulate", "--k-w", "-5", "--json"])
         assert bad.rc == 2
@@ -200,8 +235,6 @@ def test_live_view_in_chromium(browser, tmp_path):
             page.locator(".gf-download button").click()
         path = tmp_path / dl.value.suggested_filename
         dl.value.save_as(path)
-        from gripforce.app.setting import scenario_of_argv
-
         assert load_scenario(str(path)) == scenario_of_argv(argv)
         page.screenshot(path=str(tmp_path / "app.png"), full_page=True)
         assert not errors, errors
@@ -215,10 +248,10 @@ def test_live_view_in_chromium(browser, tmp_path):
     assert max(times) < 2000.0, record  # a redraw that takes seconds is broken whatever the load
     # The 100 ms budget holds on an otherwise idle machine; a machine busier than its cores (other jobs running)
     # measures them, not the page: the times are then recorded (redraw.json) and not judged.
-    # Not yet shown to hold: since the redraw was reworked (legends no longer rebuilt, one shared time column, texts
-    # after the plots) this 2-core machine has not been idle; with two other jobs at full CPU the medians were
-    # 106-147 ms (126-226 ms before the rework, run alternately; docs/app.md). Until a run on an idle machine
-    # meets it, a median over budget there is reported as an expected failure with the figures.
+    # Met, not yet with margin: since the second rework (no Nagle on the websocket, value axes fitted in the page,
+    # the first result replayed, one toolbar) the medians were 83-89 ms from an idle start (load 0.8-1.6) and
+    # 68-114 ms with other jobs running, against 103-134 ms before, run alternately (docs/app.md). Until idle runs
+    # meet it with margin, a median over budget on a machine not busier than its cores is an expected failure.
     if os.getloadavg()[0] <= (os.cpu_count() or 1) and statistics.median(times) > BUDGET_MS:
         pytest.xfail(f"issue #17's {BUDGET_MS:g} ms slider-to-redraw budget not met: {record}")
 
