@@ -248,12 +248,11 @@ def test_live_view_in_chromium(browser, tmp_path):
     assert max(times) < 2000.0, record  # a redraw that takes seconds is broken whatever the load
     # The 100 ms budget holds on an otherwise idle machine; a machine busier than its cores (other jobs running)
     # measures them, not the page: the times are then recorded (redraw.json) and not judged.
-    # Met, not yet with margin: since the second rework (no Nagle on the websocket, value axes fitted in the page,
-    # the first result replayed, one toolbar) the medians were 83-89 ms from an idle start (load 0.8-1.6) and
-    # 68-114 ms with other jobs running, against 103-134 ms before, run alternately (docs/app.md). Until idle runs
-    # meet it with margin, a median over budget on a machine not busier than its cores is an expected failure.
-    if os.getloadavg()[0] <= (os.cpu_count() or 1) and statistics.median(times) > BUDGET_MS:
-        pytest.xfail(f"issue #17's {BUDGET_MS:g} ms slider-to-redraw budget not met: {record}")
+    # Since the second rework (no Nagle on the websocket, value axes fitted in the page, the first result replayed,
+    # one toolbar) the medians were 70-89 ms from an idle start (load 0.8-1.6), against 103-134 ms before, run
+    # alternately (docs/app.md).
+    if os.getloadavg()[0] <= (os.cpu_count() or 1):
+        assert statistics.median(times) <= BUDGET_MS, f"issue #17's {BUDGET_MS:g} ms budget: {record}"
 
 
 def test_sweep_cell_opens_its_case(browser, tmp_path):
