@@ -324,3 +324,21 @@ def test_a_port_in_use_is_a_usage_error():
         port = s.getsockname()[1]
         line = assert_usage_error(run(["app", "--port", str(port)]), "--port")
     assert f"127.0.0.1:{port}" in line
+
+
+@pytest.mark.parametrize("plant,shown", [("hybrid", True), ("linear", False)])
+def test_the_current_is_drawn_when_the_plant_has_one(plant, shown):
+    """The hybrid plant (the default) traces the armature current, algebraic with L_a = 0 (its values are checked
+    against the closed form in test_hybrid_closed); the linear plant of spec §2 has none, and its plot hides."""
+    from gripforce.app.plots import LivePlots
+    from gripforce.app.run import run_setting
+    from gripforce.app.setting import Setting
+    from gripforce.simulate import Protocol, Scenario, SimulationConfig
+
+    sc = Scenario(simulation=SimulationConfig(plant=plant), protocol=Protocol(identification_s=0.05,
+                                                                              force_phase_s=0.05))
+    run = run_setting(Setting(sc))
+    assert ("current_A" in run.result.signals) is shown
+    plots = LivePlots(800)
+    plots.show(run)
+    assert plots.current.visible is shown

@@ -71,7 +71,9 @@ def test_closed_loop_is_the_pad_model(controller: str, wp: str, reference: str) 
     k_f = r["mujoco"].k_force
     assert np.max(d[:k_f]) < PAD_TOL_N
     assert np.max(d) < (5e-3 if controller in ("vss", "vss-ao") else PAD_TOL_N)
-    assert set(r["exact"].signals) < set(r["mujoco"].signals)  # every engine signal, plus MuJoCo's positions
+    # every signal of the paper's model, plus MuJoCo's positions (its lumped motor traces no armature current,
+    # which the engine's hybrid plant does)
+    assert set(r["exact"].signals) - {"current_A"} < set(r["mujoco"].signals)
     assert np.max(r["mujoco"].signals["pad_gap_m"]) <= 0.0  # permanent contact at gap 0
 
 

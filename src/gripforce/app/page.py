@@ -142,7 +142,7 @@ class Session:
                       sl["toml"], width=_SIDE_W)
         controls = column(self.section_pick, self.section_box, width=_CONTROLS_W)
         # the true values under the estimates' plot
-        live = row(controls, column(sl["status"], self.redraw, self.plots.grid, sl["truth"], self.plots.current), side)
+        live = row(controls, column(sl["status"], self.redraw, self.plots.grid, sl["truth"]), side)
         self.robust = RobustView(self.open_case, cfg.sweep)
         self.tabs = Tabs(tabs=[TabPanel(child=live, title="Live"), TabPanel(child=self.robust.layout,
                                                                             title="Robustness")])

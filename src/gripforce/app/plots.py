@@ -85,7 +85,7 @@ if (line != null) line.visible = cb_obj.visible;
 
 
 def truth_html(est: Estimates) -> str:
-    """The line under the estimates' plot: the true value each estimate is divided by (empty without any)."""
+    """The line under the time plots: the true value each estimate is divided by (empty without any)."""
     if not est.names:
         return ""
     vals = ", ".join(f"{n} = {v:.4g}" for n, v in zip(est.names, est.truth, strict=True))
@@ -138,10 +138,10 @@ class LivePlots:
             f.on_event(RangesUpdate, self._ranges)
         # One toolbar beside the four plots that every update redraws, not one each: fewer page elements to position
         # and style on each paint (measured: the four paints 2 ms shorter, docs/app.md)
-        for f in self.figures[:4]:
+        for f in self.figures:
             f.width = self.width - _TOOLBAR  # the toolbar leaves the plot: its frame keeps its width
-        self.grid = gridplot([[f] for f in self.figures[:4]], merge_tools=True, toolbar_location="right")
-        """The force, input, sliding and estimates plots under one toolbar (the current's has its own)."""
+        self.grid = gridplot([[f] for f in self.figures], merge_tools=True, toolbar_location="right")
+        """The time plots under one toolbar, their frames aligned (a hidden plot takes no room)."""
         self.fit = CustomJS(args={"source": self.source, "pad_frac": FIT_PAD,
                              "fits": [[f, [[ln, f"{k}_y"] for k, (ln, _) in self._lines.items() if self._plot[k] is f]]
                                       for f in self.figures]}, code=FIT_JS)

@@ -87,13 +87,16 @@ def _simulate_grasp_batch(scenarios: Sequence[Scenario], *, case_index: np.ndarr
 
 
 def signal_names(sc: Scenario) -> tuple[str, ...]:
-    """The traced signals of a scenario: the paper's model has the first 18; the realistic plant adds the current
-    and the encoder, the grasp protocol its supervisor's phase (:data:`gripforce.sim.engine.TRACE_SIGNALS`)."""
+    """The traced signals of a scenario: the paper's model has the first 18; the hybrid plant adds the armature
+    current (algebraic when L_a = 0), the realistic plant the encoder, the grasp protocol its supervisor's phase
+    (:data:`gripforce.sim.engine.TRACE_SIGNALS`)."""
     g = sc.gripper
     names = engine.TRACE_SIGNALS[:engine.N_SIG_REFERENCE]
-    if sc.grasp is not None or (sc.simulation.plant == "hybrid" and (g.L_a > 0.0 or g.i_max > 0.0
-                                                                      or g.counts_per_rev > 0)):
-        names += ("current_A", "encoder_count")
+    hybrid = sc.grasp is not None or sc.simulation.plant == "hybrid"
+    if hybrid:
+        names += ("current_A",)
+    if sc.grasp is not None or (hybrid and (g.L_a > 0.0 or g.i_max > 0.0 or g.counts_per_rev > 0)):
+        names += ("encoder_count",)
     if sc.grasp is not None:
         names += ("phase",)
     return names
