@@ -23,7 +23,7 @@ CLI = [sys.executable, "-m", "gripforce.cli"]
 # workpiece and the eight canonical parameters (typed in from the documentation, not read from the code).
 TRACE_COLUMNS = ["t_s", "y_true_N", "y_meas_N", "u_V", "y_ref_N", "s_N", "u_eq_V", "e1_N", "m_w_hat_kg",
                  "b_w_hat_N_s_per_m", "k_w_hat_N_per_m", "a1_hat", "a2_hat", "a3_hat", "a4_hat", "b1_hat", "b2_hat",
-                 "b3_hat", "b4_hat"]
+                 "b3_hat", "b4_hat", "current_A"]  # docs/cli.md: the paper's 18 signals, then the hybrid current
 
 
 def _json(r) -> dict:
