@@ -129,6 +129,18 @@ def _wait_argv(page, flag: str, value: str) -> list[str]:
     raise AssertionError(f"the command line never showed {flag} {value}: {raw}")
 
 
+def _wait_argv_without(page, flag: str) -> list[str]:
+    """Wait until the exported command line no longer holds ``flag``; return it."""
+    raw = ""
+    for _ in range(200):
+        raw = page.locator(".gf-command code.gf-argv").get_attribute("data-argv") or "[]"
+        argv = ast.literal_eval(raw)
+        if flag not in argv:
+            return argv
+        page.wait_for_timeout(50)
+    raise AssertionError(f"the command line kept {flag}: {raw}")
+
+
 _RANGES_JS = """(names) => names.map((n) => {
   const r = Bokeh.documents[0].get_model_by_name(n).y_range;
   return [r.start, r.end];
@@ -148,13 +160,15 @@ def _fitted(*traces) -> tuple[float, float]:
 
 def _check_axes(page, scenario) -> None:
     """Each value axis fits its lines over the whole run (the visible window): checked against the traces of
-    ``scenario`` simulated here, not against the page's own data."""
+    ``scenario`` simulated here, not against the page's own data. The measured force is drawn when noise makes it
+    differ from the true one; the current on the hybrid plant."""
     from gripforce.simulate import simulate
 
-    assert scenario.sensor.noise_std_N == 0.0  # the measured force equals the true one: not drawn
     sig = simulate(scenario=scenario).signals
-    ranges = page.evaluate(_RANGES_JS, ["gf-plot-force", "gf-plot-input", "gf-plot-sliding"])
-    expected = [_fitted(sig["y_true_N"], sig["y_ref_N"]), _fitted(sig["u_V"]), _fitted(sig["s_N"])]
+    force = [sig["y_true_N"], sig["y_ref_N"]] + ([sig["y_meas_N"]] if scenario.sensor.noise_std_N > 0.0 else [])
+    names = ["gf-plot-force", "gf-plot-input", "gf-plot-sliding", "gf-plot-current"]
+    ranges = page.evaluate(_RANGES_JS, names)
+    expected = [_fitted(*force), _fitted(sig["u_V"]), _fitted(sig["s_N"]), _fitted(sig["current_A"])]
     for got, want in zip(ranges, expected, strict=True):
         assert got == pytest.approx(want, rel=1e-9, abs=1e-15), (ranges, expected)
 
@@ -229,6 +243,21 @@ def test_live_view_in_chromium(browser, tmp_path):
         page.wait_for_timeout(300)
         assert _metrics(page) == shown
         page.screenshot(path=str(tmp_path / "app-bad-value.png"), full_page=True)
+        box.fill(k_text)  # back to the last valid value
+        box.press("Enter")
+
+        # noise on: the measured force joins the force plot after the data (a message of its own), and the force
+        # axis is fitted to it too
+        page.locator(".gf-section-pick button", has_text="sensor").click()
+        noise = page.locator(".gf-field-sensor-noise_std_N input")
+        noise.fill("0.05")
+        noise.press("Enter")
+        noisy = _wait_argv(page, "--noise-std", "0.05")
+        page.wait_for_timeout(500)
+        _check_axes(page, scenario_of_argv(noisy))
+        noise.fill("0")
+        noise.press("Enter")
+        argv = _wait_argv_without(page, "--noise-std")
 
         # export: the downloaded TOML loads back to the setting the command line describes
         with page.expect_download() as dl:

@@ -78,3 +78,10 @@ def test_svml_is_reported(monkeypatch, caplog):
     with caplog.at_level(logging.WARNING, logger="gripforce"):
         assert _cache.check_vector_math() is True
     assert "NUMBA_DISABLE_INTEL_SVML=1" in caplog.text
+    # configure() runs the check first, even where no cache directory can be made
+    caplog.clear()
+    monkeypatch.setattr(_cache, "_state", {})
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/proc/gripforce-not-writable")
+    with caplog.at_level(logging.WARNING, logger="gripforce"):
+        _cache.configure()
+    assert "NUMBA_DISABLE_INTEL_SVML=1" in caplog.text

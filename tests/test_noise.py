@@ -74,6 +74,36 @@ def test_block_draws_are_next_normal_bit_for_bit(seed: int, case: int) -> None:
     assert state[0] == ref_state[0]
 
 
+def _unmix(y: int) -> int:
+    """The inverse of ``_mix`` (each xor-shift and each odd multiplier is invertible mod 2^64)."""
+    def unshift(z: int, s: int) -> int:
+        x = z
+        for _ in range(64 // s):
+            x = z ^ (x >> s)
+        return x
+
+    z = unshift(y, 31)
+    z = unshift((z * pow(0x94D049BB133111EB, -1, 1 << 64)) & MASK, 27)
+    return unshift((z * pow(0xBF58476D1CE4E5B9, -1, 1 << 64)) & MASK, 30)
+
+
+def test_a_cosine_argument_of_exactly_one_turn_stays_in_the_scratch() -> None:
+    """u2 = 1.0 exactly when the mix's top 53 bits are all ones ((2^53 - 1) + 0.5 rounds to 2^53): a state made so
+    (by inverting the mix) gives it to the first draw, which is still next_normal's, and nothing is written past
+    the int64 scratch (a guard element after it keeps its value)."""
+    s0 = (_unmix((1 << 64) - 1) - 2 * GOLDEN) & MASK
+    assert ((_mix((s0 + 2 * GOLDEN) & MASK) >> 11) + 0.5) / 2.0**53 == 1.0
+    state = np.array([s0], dtype=np.uint64)
+    buf = np.empty(2 * NORMAL_BLOCK)
+    scratch = np.full(NORMAL_ORDER + 1, -7, dtype=np.int64)
+    fill_normals(state, buf, scratch[:NORMAL_ORDER])
+    assert scratch[NORMAL_ORDER] == -7
+    ref_state = np.array([s0], dtype=np.uint64)
+    ref = np.array([next_normal(ref_state) for _ in range(NORMAL_BLOCK)])
+    assert np.array_equal(_bits(buf[:NORMAL_BLOCK]), _bits(ref))
+    assert state[0] == ref_state[0]
+
+
 def _noise_of(res_y_true: np.ndarray, res_y_meas: np.ndarray, sigma: float, z: np.ndarray, steps: int) -> None:
     """The measured force of the first ``steps`` samples is true + sigma z, bit for bit; NaN after them."""
     want = res_y_true[:steps] + sigma * z[:steps]
@@ -83,7 +113,7 @@ def _noise_of(res_y_true: np.ndarray, res_y_meas: np.ndarray, sigma: float, z: n
 
 def test_reference_loop_draws_the_stream_of_each_case() -> None:
     """The reference loop, a batch of cases of one seed: case i measures with the stream of (seed, case_index[i]),
-    across refills (the protocol has 400 samples); a case without noise draws nothing."""
+    across refills (the protocol has 400 samples); a case without noise measures the true force."""
     sig = [0.01, 0.0, 0.03]
     scs = [Scenario(controller="sta", estimator="none", sensor=Sensor(noise_std_N=s, seed=9),
                     protocol=Protocol(identification_s=0.02, force_phase_s=0.02)) for s in sig]

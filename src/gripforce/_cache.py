@@ -71,6 +71,7 @@ def configure() -> None:
     """Point numba's cache for gripforce's functions at the source-keyed directory (once, before any njit)."""
     if "dir" in _state:
         return
+    check_vector_math()  # first: it holds whether or not the cache directory is writable
     from numba.core import caching
 
     d = _root() / f"numba-{source_hash()[:20]}"
@@ -118,7 +119,6 @@ def configure() -> None:
 
     _writable: set[str] = set()
     impl._locator_classes.insert(0, _SourceKeyedLocator)
-    check_vector_math()
 
 
 def check_vector_math() -> bool:

@@ -65,7 +65,8 @@ for (const [plot, lines] of fits) {
     for (let i = 0; i < n; i++) {
       if (t[i] > x1 && (i === 0 || t[i - 1] > x1)) break;
       if (t[i] < x0 && i + 1 < n && t[i + 1] < x0) continue;
-      const v = y[i];  // a NaN fails both tests
+      const v = y[i];
+      if (!Number.isFinite(v)) continue;  // NaN after a stop; +-Infinity where float32 overflowed
       if (v < lo) lo = v;
       if (v > hi) hi = v;
     }
@@ -136,8 +137,8 @@ class LivePlots:
         self.source.data = dict(empty)
         for f in self.figures:
             f.on_event(RangesUpdate, self._ranges)
-        # One toolbar beside the four plots that every update redraws, not one each: fewer page elements to position
-        # and style on each paint (measured: the four paints 2 ms shorter, docs/app.md)
+        # One toolbar beside the time plots that every update redraws, not one each: fewer page elements to position
+        # and style on each paint (measured with four plots: their paints 2 ms shorter, docs/app.md)
         for f in self.figures:
             f.width = self.width - _TOOLBAR  # the toolbar leaves the plot: its frame keeps its width
         self.grid = gridplot([[f] for f in self.figures], merge_tools=True, toolbar_location="right")
@@ -148,6 +149,10 @@ class LivePlots:
         """The value axes' fit (:data:`FIT_JS`); the page also runs it once loaded (data that came with the page
         raise no change)."""
         self.source.js_on_change("data", self.fit)
+        # A line that joins the drawn ones arrives in a message after the data (the server sends one per change):
+        # the fit runs again then, or a newly shown line (noise on, another estimator) would be left out.
+        for line, _ in self._lines.values():
+            line.js_on_change("data_source", self.fit)
         self.x_range.js_on_change("start", self.fit)
         self.x_range.js_on_change("end", self.fit)
         for f in self.figures:

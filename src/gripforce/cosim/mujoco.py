@@ -14,8 +14,9 @@ A :class:`MujocoPlant` is a MuJoCo model with four named elements (the names of 
 MuJoCo steps at a substep that divides the sample period Ts; the command is held over each sample (zero-order
 hold) and the force is read at the sample instants (see ``gripforce.cosim._mjkernel``). :func:`simulate_mujoco`
 runs a scenario through it and returns the :class:`~gripforce.simulate.SimulationResult` of
-:func:`gripforce.simulate.simulate`, with the same signals and metrics plus ``x_r_m``, ``x_w_m`` and
-``pad_gap_m`` (the pad-workpiece distance, built models only).
+:func:`gripforce.simulate.simulate`, with the paper's model's signals and the same metrics, plus ``x_r_m``,
+``x_w_m`` and ``pad_gap_m`` (the pad-workpiece distance, built models only); its lumped motor traces no armature
+current (the engine's hybrid plant adds ``current_A``).
 """
 
 from __future__ import annotations

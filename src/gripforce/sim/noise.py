@@ -91,14 +91,16 @@ def fill_normals(state: np.ndarray, buf: np.ndarray, order: np.ndarray) -> None:
     # The C library's cos branches on the range of its argument: on random arguments the mispredictions are
     # half its cost. A counting sort by 32nds of a turn makes consecutive calls take the same branches. It
     # changes no bit: each draw is still sqrt(-2 log u1) * cos(2 pi u2), only the order of the calls differs.
+    # u2 is 1.0 exactly when the mix's top 53 bits are all ones (2^53 - 0.5 rounds to 2^53): that draw joins the
+    # last class, or its count would land one element past ``order``.
     for j in range(_BUCKETS + 1):
         cnt[j] = 0
     for i in range(nb):
-        cnt[int(u2[i] * _BUCKETS) + 1] += 1
+        cnt[min(int(u2[i] * _BUCKETS), _BUCKETS - 1) + 1] += 1
     for j in range(_BUCKETS):
         cnt[j + 1] += cnt[j]
     for i in range(nb):
-        j = int(u2[i] * _BUCKETS)
+        j = min(int(u2[i] * _BUCKETS), _BUCKETS - 1)
         order[cnt[j]] = i
         cnt[j] += 1
     for j in range(nb):
