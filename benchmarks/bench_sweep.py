@@ -29,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ STEPS_PER_CASE = 20_000  # 2 s at Ts = 1e-4
 BASE = "default"
 
 
-def _base(noise_N: float = 0.0):
+def _base(noise_N: float = 0.0) -> Any:
     """The base scenario of ``--base`` (None: the package's default), with ``noise_N`` of sensor noise."""
     from gripforce.simulate import Scenario, Sensor, SimulationConfig
 
@@ -189,21 +190,23 @@ def main() -> None:
         rows, nrows = [], []
         for n in sizes:
             best: dict[float, dict] = {}
+            least_cpu: dict[float, float] = {}  # the CPU ratio from the least CPU time of each, not the best wall's
             for rep in range(args.repeat):  # interleaved, so that a change of load hits both
                 for noise in (0.0, args.noise) if args.noise > 0.0 else (0.0,):
                     r = _run(n, os.path.join(d, f"in-{n}-{noise}-{rep}"), noise_N=noise)
                     if noise not in best or r["wall_s"] < best[noise]["wall_s"]:
                         best[noise] = r
+                    least_cpu[noise] = min(least_cpu.get(noise, math.inf), r["cpu_s"])
             rows.append(best[0.0])
             if args.noise > 0.0:
-                nrows.append(best[args.noise])
+                nrows.append({**best[args.noise], "least_cpu_ratio": least_cpu[args.noise] / least_cpu[0.0]})
         print(f"in-process (a chunk per core, each in a thread on the serial kernel; best of {args.repeat}):")
         _print_rows("in-process", rows)
         if nrows:
             _print_rows(f"{args.noise:g} N noise", nrows)
             for r0, r1 in zip(rows, nrows, strict=True):
-                print(f"  noisy / noise-free, {r0['cases']:>7d} cases: wall {r1['wall_s'] / r0['wall_s']:.3f}, "
-                      f"CPU {r1['cpu_s'] / r0['cpu_s']:.3f}")
+                print(f"  noisy / noise-free, {r0['cases']:>7d} cases: wall {r1['wall_s'] / r0['wall_s']:.3f} (best "
+                      f"walls), CPU {r1['least_cpu_ratio']:.3f} (least CPU times)")
         if not args.no_dask:
             from distributed import Client, LocalCluster
 
