@@ -221,8 +221,9 @@ def test_hybrid_plant_without_gap_is_the_linear_plant_bit_for_bit(controller):
                         sensor=Sensor(noise_std_N=0.01, seed=4))
         a = simulate(scenario=base.replace(simulation=SimulationConfig(plant="hybrid")))
         b = simulate(scenario=base.replace(simulation=SimulationConfig(plant="linear")))
-        assert a.signals.keys() == b.signals.keys()
-        for k in a.signals:
+        # the hybrid plant also traces the armature current (algebraic with L_a = 0), which the linear plant has not
+        assert a.signals.keys() - {"current_A"} == b.signals.keys()
+        for k in b.signals:
             assert np.array_equal(a.signals[k], b.signals[k], equal_nan=True), (controller, ref, k)
         assert np.array_equal(np.array(list(a.metrics.values())), np.array(list(b.metrics.values())),
                               equal_nan=True)
