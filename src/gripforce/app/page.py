@@ -141,7 +141,7 @@ class Session:
                       Div(text="<b>export</b>: the equivalent command line"), sl["command"], self.download,
                       sl["toml"], width=_SIDE_W)
         controls = column(self.section_pick, self.section_box, width=_CONTROLS_W)
-        # the true values under the estimates' plot
+        # the true values of the estimates, under the time plots
         live = row(controls, column(sl["status"], self.redraw, self.plots.grid, sl["truth"]), side)
         self.robust = RobustView(self.open_case, cfg.sweep)
         self.tabs = Tabs(tabs=[TabPanel(child=live, title="Live"), TabPanel(child=self.robust.layout,

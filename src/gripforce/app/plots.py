@@ -37,9 +37,9 @@ __all__ = ["CURRENT_SIGNALS", "FIT_JS", "FIT_PAD", "TIME_PLOT_TAG", "LivePlots",
 TIME_PLOT_TAG = "gf-time-plot"
 """Tag of every time plot (the page's script finds them by it to time their redraw)."""
 
-CURRENT_SIGNALS = ("i_a_A", "current_A")
-"""Trace columns taken as the armature current [A], first found wins. Today's engine traces the linear plant of
-spec §2, which has none; the plot appears when a run's trace has one."""
+CURRENT_SIGNALS = ("current_A",)
+"""Trace columns taken as the armature current [A], first found wins: the hybrid plant traces ``current_A``
+(:func:`gripforce.sim.batch.signal_names`), spec §2's linear plant none, and then the plot hides."""
 
 _N_EST = 8  # at most 8 estimates: theta = (a1..a4, b1..b4)
 _TOOLS = "xpan,xwheel_zoom,xbox_zoom,reset,save"

@@ -32,7 +32,6 @@ def _version() -> str:
     return __version__
 
 
-
 def identified_workpiece(estimate: np.ndarray) -> dict[str, float | None]:
     """``k_w`` [N/m], ``b_w`` [N·s/m] and ``m_w`` [kg] from an estimator's one-element output record
     (:data:`gripforce.estimators.base.OUTPUT`); all None when its workpiece estimate is not finite."""
@@ -40,6 +39,7 @@ def identified_workpiece(estimate: np.ndarray) -> dict[str, float | None]:
     has_wp = bool(np.all(np.isfinite(wp)))
     return {"k_w": float(wp[2]) if has_wp else None, "b_w": float(wp[1]) if has_wp else None,
             "m_w": float(wp[0]) if has_wp else None}
+
 
 @dataclass
 class SimulationResult:
