@@ -10,8 +10,10 @@ The realistic gripper (L_a = 0.24 mH, i_max = 5 A, a 2048-count encoder), 0.01 N
 2. ``speed``: approach speed against impact peak and grasp time (gap 5 mm, the box corners and the soft and hard
    workpieces, ``--seeds`` seeds), the figure ``docs/img/grasp_speed.png``;
 3. ``ablation``: the hand-over (``brake`` against ``direct``) for every controller, and vss-ao's identification
-   phase at contact (``identification = on`` against ``off``), on the corners, gaps 2-10 mm; the contact rule's
-   jump (``contact_jump_N`` at its default against off) for every controller at Ts = 1e-3 s on the ``worst`` set.
+   phase at contact (``identification = on`` against ``off``) and its two changes for the grasp (the regression
+   through the armature lag, the identification after the filters' start-up), on the corners, gaps 2-10 mm;
+   the contact rule's jump (``contact_jump_N`` at its default against off) for every controller at Ts = 1e-3 s
+   on the ``worst`` set.
 
 Writes ``<out>/grasp_study.json`` and prints the markdown tables that docs/grasp.md quotes.
 
@@ -31,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from gripforce import registry
+from gripforce.estimators import PhysicalConfig
 from gripforce.params import HARD, KNOWN_BOX, SOFT, Gripper, Workpiece
 from gripforce.sim.grasp_engine import GRASP_METRICS
 from gripforce.simulate import Grasp, Scenario, Sensor, SimulationConfig, simulate_batch
@@ -70,8 +73,16 @@ def corners() -> list[Workpiece]:
 
 
 def run(controller: str, Ts: float, wps: list[Workpiece], gaps: tuple[float, ...], speeds: tuple[float, ...],
-        seeds: int, duration: float, **grasp: Any) -> dict[str, np.ndarray]:
-    """One batch: every workpiece x gap x speed x seed. Returns the grasp metrics, termination and case keys."""
+        seeds: int, duration: float, estimator_config: Any = None, **grasp: Any) -> dict[str, np.ndarray]:
+    """One batch: every workpiece x gap x speed x seed. Returns the grasp metrics, termination and case keys.
+
+    ``duration`` [s] is that of a grasp without an identification phase; a controller that runs one (vss-ao) gets
+    ``identify_s`` more, so that every controller has the same time for force control, hold and release.
+    """
+    ident = grasp.get("identification", "auto")
+    if ident == "on" or (ident == "auto" and getattr(registry.get("controller", controller).config,
+                                                      "grasp_identification", False)):
+        duration += Grasp(**grasp).identify_s
     scs, keys = [], []
     for iw, w in enumerate(wps):
         for gap in gaps:
@@ -80,7 +91,8 @@ def run(controller: str, Ts: float, wps: list[Workpiece], gaps: tuple[float, ...
                     gr = Grasp(gap_m=gap, approach_speed_m_per_s=v, duration_s=duration, **grasp)
                     scs.append(Scenario(controller=controller, workpiece=w, gripper=GRIPPER,
                                         sensor=Sensor(noise_std_N=0.01, seed=s),
-                                        simulation=SimulationConfig(sample_period_s=Ts), grasp=gr))
+                                        simulation=SimulationConfig(sample_period_s=Ts), grasp=gr,
+                                        estimator_config=estimator_config))
                     keys.append((iw, gap, v, s))
     r = simulate_batch(scs, seed=0, case_index=np.arange(len(scs)))
     return {"grasp": r.grasp, "term": r.termination, "keys": np.array(keys, dtype=float),
@@ -97,6 +109,7 @@ def worst(res: dict[str, np.ndarray], Ts: float) -> dict[str, Any]:
     out = {
         "cases": int(len(done)), "completed": int(done.sum()),
         "grasp_time_max_s": float(t_grasp.max()), "grasp_in_band_by_0.35s": int((t_grasp <= TARGET_T).sum()),
+        "grasp_in_band": int(np.isfinite(t_grasp).sum()),
         "impact_peak_max_N": float(peak.max()), "peak_ok": int((peak <= TARGET_PEAK[Ts]).sum()),
         "contact_losses_max": float(np.nanmax(col["contact_losses"])),
         "false_contacts_max": float(np.nanmax(col["false_contacts"])),
@@ -120,16 +133,18 @@ def _fmt(v: float) -> str:
 
 
 def table_worst(rows: dict[str, dict[float, dict[str, Any]]], wps: list[Workpiece]) -> str:
-    lines = ["| controller | Ts [s] | completed | in band by 0.35 s | worst grasp time [s] | impact peak max [N] "
+    lines = ["| controller | Ts [s] | completed | in band by 0.35 s | in band before the release "
+             "| worst grasp time [s] | impact peak max [N] "
              "| peak within target | contact losses max | false contacts max | peak current max [A] "
              "| contact lost in release |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c, by_ts in rows.items():
         for Ts, w in by_ts.items():
             n = w["cases"]
             wc = w["worst_grasp_case"]
             wp = wps[wc["workpiece"]]
             lines.append(f"| {c} | {Ts:g} | {w['completed']}/{n} | {w['grasp_in_band_by_0.35s']}/{n} "
+                         f"| {w['grasp_in_band']}/{n} "
                          f"| {_fmt(w['grasp_time_max_s'])} (k_w {wp.k_w:.0f}, b_w {wp.b_w:.0f}, gap "
                          f"{1e3 * wc['gap_m']:g} mm) | {_fmt(w['impact_peak_max_N'])} "
                          f"| {w['peak_ok']}/{n} (<= {TARGET_PEAK[Ts]:g}) | {w['contact_losses_max']:g} "
@@ -235,6 +250,15 @@ def main() -> None:
                               identification=ident, adapt=adapt), 1e-4)
                 abl[f"vss-ao identification={ident} adapt={adapt}"] = w
                 print(f"# ablation vss-ao identification={ident} adapt={adapt}: {w}", flush=True)
+        # vss-ao's two changes for the grasp (docs/grasp.md): the regression through the armature lag, and the
+        # identification that adapts only after the filters' start-up transient (identify_delay_s, identify_s).
+        early = {"identify_delay_s": 0.1, "identify_s": 0.3}  # the former timing: adapt_delay_s, 0.2 s adapting
+        for lag in (True, False):
+            for timing, kw in (("late", {}), ("early", early)):
+                w = worst(run("vss-ao", 1e-4, corners(), (0.002, 0.005, 0.01), (0.1,), a.seeds, 1.2,
+                              estimator_config=PhysicalConfig(armature_lag=lag), **kw), 1e-4)
+                abl[f"vss-ao armature_lag={lag} identify={timing}"] = w
+                print(f"# ablation vss-ao armature_lag={lag} identify={timing}: {w}", flush=True)
         for c in controllers:
             for jump in (Grasp().contact_jump_N, JUMP_OFF):
                 w = worst(run(c, 1e-3, wps, BOX_GAPS, (0.1,), a.seeds, 1.2, contact_jump_N=jump), 1e-3)

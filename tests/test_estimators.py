@@ -19,10 +19,10 @@ import pytest
 import scipy.linalg
 
 from gripforce.canonical import tf_from_canonical, workpiece_from_tf
-from gripforce.estimators import Estimator, PaperConfig, build_estimator
+from gripforce.estimators import Estimator, PaperConfig, PhysicalConfig, build_estimator
 from gripforce.identify import _time_to_tol, identify, workpieces_from_thetas
 from gripforce.params import HARD, SOFT, Gripper, Workpiece
-from gripforce.simulate import Protocol, Scenario, Sensor, simulate_batch
+from gripforce.simulate import Protocol, Scenario, Sensor, SimulationConfig, simulate_batch
 
 LAM = np.array([200.0, 5.0, 50.0, 500.0])  # lambda_1..4, spec §4.1 defaults
 F_HZ = (0.7, 2.3, 6.1, 15.7, 41.0, 107.0)  # spec §6
@@ -341,3 +341,32 @@ def test_result_dataframe_and_library_errors():
         identify(duration_s=0.01, excitation=np.zeros(5))
     with pytest.raises(ConfigError):
         identify(excitation="chirp")
+
+
+def test_physical_identifies_through_the_armature_lag():
+    """With L_a = 0.24 mH (spec §3) the regression takes the lagged input and ``M - tau_e B_e`` (physical.py).
+
+    Reference values: the simulated workpieces themselves (m_w = 0.1 kg; two viscous corners of the box and three
+    points inside it). Noise-free, 1 s of the reference multisine on the hybrid plant (the armature current a
+    state, propagated exactly). Measured: m_w within 0.32 %, b_w and k_w within 2.1e-5 (inside the box). With
+    ``armature_lag = False`` (the paper's regression) the same data put m_w on its lower bound (0.01 kg) wherever
+    b_w >= 700 N*s/m, so the check can fail.
+    """
+    grip = Gripper(L_a=0.24e-3)
+    wps = [Workpiece(m_w=0.1, k_w=k, b_w=b)
+           for k, b in ((100.0, 1000.0), (1e4, 1000.0), (2000.0, 700.0), (150.0, 900.0), (500.0, 100.0))]
+    proto = Protocol(identification_s=1.0, force_phase_s=0.0)
+
+    def estimates(lag: bool) -> np.ndarray:
+        scs = [Scenario(controller="vss", estimator="physical", workpiece=w, gripper=grip, protocol=proto,
+                        estimator_config=PhysicalConfig(armature_lag=lag), simulation=SimulationConfig(plant="hybrid"))
+               for w in wps]
+        batch = simulate_batch(scs)
+        assert np.all(batch.termination == 0)
+        return batch.estimates["workpiece"]
+
+    true = np.array([[w.m_w, w.b_w, w.k_w] for w in wps])
+    rel = np.abs(estimates(True) / true - 1.0)
+    assert rel[:, 0].max() < 0.01 and rel[:, 1:].max() < 1e-4, rel
+    blind = estimates(False)
+    assert np.all(blind[:4, 0] == 0.01), blind  # b_w >= 700: m_w pinned at the projection bound

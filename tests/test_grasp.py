@@ -39,23 +39,21 @@ def _grasp(**kw) -> Grasp:
     return Grasp(**{**base, **kw})
 
 
-# The paper's vss-ao (identification phase at the contact, estimates frozen) does not hold the grasp with the
-# armature inductance on (issue #13's finding; docs/grasp.md): a strict xfail, so that a fix shows up.
-_PAPER = pytest.mark.xfail(strict=True, reason="vss-ao (paper) saturates or loses contact with L_a (docs/grasp.md)")
+# vss-ao runs the paper's identification phase at the contact first (Grasp.identify_s, 1.3 s), so its grasp is
+# that much longer.
+_IDENTIFY_S = Grasp().identify_s
 
 
 @pytest.fixture(scope="module", params=CONTROLLERS)
 def box_run(request):
     c = request.param
     scs = [Scenario(controller=c, workpiece=w, gripper=REALISTIC, sensor=Sensor(noise_std_N=0.01, seed=21),
-                    grasp=_grasp()) for w in WORKPIECES]
+                    grasp=_grasp(duration_s=1.4 + _IDENTIFY_S) if c == "vss-ao" else _grasp()) for w in WORKPIECES]
     return c, simulate_batch(scs, n_traces=len(scs))
 
 
-def test_grasp_completes_for_every_controller_on_the_box(box_run, request):
+def test_grasp_completes_for_every_controller_on_the_box(box_run):
     c, r = box_run
-    if c == "vss-ao":
-        request.applymarker(_PAPER)
     phase = r.traces[:, :, -1]
     for i, w in enumerate(WORKPIECES):
         gm = dict(zip(GRASP_METRICS, r.grasp[i], strict=True))
@@ -241,6 +239,10 @@ def test_grasp_section_validation():
         Grasp(gap_m=-0.001)
     with pytest.raises(ParameterError, match="approach_speed_m_per_s"):
         Grasp(approach_speed_m_per_s=0.0)
+    # an identification phase that ends before adaptation starts would leave the nominal estimate
+    with pytest.raises(ParameterError, match=r"identify_delay_s = 0\.3.*\[0, identify_s = 0\.2\) s"):
+        Grasp(identify_s=0.2)
+    assert Grasp(identify_s=0.2, identification="off").identify_s == 0.2
 
 
 def test_cli_grasp_json_and_usage_errors():

@@ -4,10 +4,20 @@ The gripper and sensor are known, so the robot side is eliminated: ``Z_w q = -(M
 ``q = (M s^2 + (B + b_s) s + k_s) F - K_u (b_s s + k_s) u``, every term filtered by ``1/(s + lambda_f)^5``
 realised as a chain of first-order sections (a Jordan block), discretised exactly. Least squares with projection
 onto the known box (the value used is clipped, never the RLS state); the canonical theta follows from §4.1.
+
+With an armature inductance in the model gripper (issue #13) the voltage reaches the force through the armature's
+lag ``tau_e = L_a / R_a``: ``M s^2 x + b_r s x + B_e s x / (tau_e s + 1) = K_u u / (tau_e s + 1) - F``, with ``B_e``
+the back-EMF part of ``B``. The regression then takes the lagged input ``u / (tau_e s + 1)`` (an extra first-order
+section in front of the input chain, discretised exactly with it) and the mass ``M - tau_e B_e``, the expansion
+``B_e s / (tau_e s + 1) = B_e s - tau_e B_e s^2 + O(tau_e^2 s^3)`` (0.2 % of ``M s^2`` at 1e3 rad/s). Without it
+the regression reads the lag as a light workpiece: ``m_w`` falls to its lower bound on viscous workpieces, and the
+identified model gets a zero at ``-b_w / m_w = -1e5`` rad/s that the paper's equivalent control cannot run on
+(docs/grasp.md). With ``L_a = 0`` nothing changes, bit for bit.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -21,7 +31,7 @@ from gripforce.estimators import bank
 from gripforce.estimators.base import NOMINAL_WORKPIECE, EstimatorConfig, register
 from gripforce.estimators.lsq import rls_update
 from gripforce.layout import record
-from gripforce.params import KNOWN_BOX, Gripper, Workpiece, param
+from gripforce.params import KNOWN_BOX, Gripper, Workpiece, flag, param
 from gripforce.plant import hold_weights, zoh
 from gripforce.registry import PackContext
 
@@ -43,6 +53,8 @@ class PhysicalConfig(EstimatorConfig):
     k_w_max: float = param(KNOWN_BOX.k_w_max, "N/m", doc="known box, k_w upper bound")
     b_w_min: float = param(KNOWN_BOX.b_w_min, "N*s/m", doc="known box, b_w lower bound")
     b_w_max: float = param(KNOWN_BOX.b_w_max, "N*s/m", doc="known box, b_w upper bound")
+    armature_lag: bool = flag(True, "with L_a > 0 in the model gripper: regress on the input through the armature "
+                              "lag L_a / R_a (off: the paper's model, which reads the lag as a light workpiece)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -62,10 +74,14 @@ PARAMS = record("estimator:physical", *bank.PARAM_FIELDS,
                 ("invz", 1),  # 1 / signal scale of the regression (makes P0 dimensionless)
                 ("af", (5, 5)), ("g0f", 5), ("g1f", 5), ("gcf", 5),  # force chain: transition, hold weights
                 ("au", (5, 5)), ("hu", 5),  # input chain: transition, ZOH weights
+                ("lagon", 1),  # 1: the input chain is fed through the armature lag 1/(tau_e s + 1)
+                ("lphi", 1), ("lh", 1),  # the lag's transition and ZOH weight
+                ("hul", 5), ("gl", 5),  # with the lag: input chain's ZOH weights and coupling from the lag state
                 ("r", (4, 10)),  # map from the chain states to (z, phi_m, phi_b, phi_k)
                 ("refresh", 1))  # samples between refreshes of the canonical theta while adapting
 STATE = record("estimator:physical/state", *bank.STATE_FIELDS,
                ("chain", 10),  # force chain (5) then input chain (5)
+               ("ulag", 1),  # lagged input u / (tau_e s + 1) [V] (with the armature lag)
                ("vartheta", 3),  # scaled estimate (m_w, b_w, k_w) / nominal
                ("P", 9),  # covariance (scaled coordinates), 3 x 3 row-major
                ("reg", 4),  # (z, phi_m, phi_b, phi_k)
@@ -121,14 +137,20 @@ def _regression(p, s, y: float, curv: float, adapt: bool) -> None:
         up = s.uprev
         # The transitions are lower-triangular (Jordan chains): updating from the last state down reads
         # only states not yet overwritten, so no copy is needed.
+        lag = p.lagon != 0.0
         for i in range(4, -1, -1):
             accf = p.g0f[i] * yp + p.g1f[i] * y + p.gcf[i] * curv
-            accu = p.hu[i] * up
+            if lag:
+                accu = p.hul[i] * up + p.gl[i] * s.ulag
+            else:
+                accu = p.hu[i] * up
             for j in range(i + 1):
                 accf += p.af[i, j] * s.chain[j]
                 accu += p.au[i, j] * s.chain[5 + j]
             s.chain[i] = accf
             s.chain[5 + i] = accu
+        if lag:
+            s.ulag = p.lphi * s.ulag + p.lh * up
     if not adapt:
         return
     for r in range(4):
@@ -176,7 +198,8 @@ def update(p, s, out, y: float, adapt: bool) -> None:
 
 
 def _chain_regression_map(g: Gripper, lam_f: float) -> np.ndarray:
-    """4x10 map from the DC-normalised chain states to ``(z, phi_m, phi_b, phi_k)`` (spec §4.3).
+    """4x10 map from the DC-normalised chain states to ``(z, phi_m, phi_b, phi_k)`` (spec §4.3), with the mass
+    ``M - tau_e B_e`` of the lagged input when the gripper has an armature inductance (module docstring).
 
     Chain state ``c_j = lam_f^j F/(s + lam_f)^j`` (j = 1..5), likewise for u. ``s^k/(s + lam_f)^5`` is
     ``sum_i C(k, i) (-lam_f)^(k-i) (s + lam_f)^(i-5)``, because ``s = (s + lam_f) - lam_f``.
@@ -192,15 +215,24 @@ def _chain_regression_map(g: Gripper, lam_f: float) -> np.ndarray:
                 out[j - 1] += coef * math.comb(k, i) * (-lam_f) ** (k - i) / lam_f**j
         return out
 
-    q_f = np.array([g.M, g.B + g.b_s, g.k_s])
+    M = effective_mass(g)
+    q_f = np.array([M, g.B + g.b_s, g.k_s])
     q_u = -g.K_u * np.array([g.b_s, g.k_s])
-    z_f = -np.polymul([g.M, g.B, 0.0], [g.b_s, g.k_s])
+    z_f = -np.polymul([M, g.B, 0.0], [g.b_s, g.k_s])
     rmap = np.zeros((4, 10))
     rmap[0, :5] = row(z_f)
     for r, shift in ((1, 2), (2, 1), (3, 0)):
         rmap[r, :5] = row(np.concatenate([q_f, np.zeros(shift)]))
         rmap[r, 5:] = row(np.concatenate([q_u, np.zeros(shift)]))
     return rmap
+
+
+def effective_mass(g: Gripper) -> float:
+    """``M - tau_e B_e`` [kg]: the lumped mass seen through the armature lag (``M`` when ``L_a = 0``)."""
+    if g.L_a <= 0.0:
+        return g.M
+    b_e = (g.n / g.r) ** 2 * g.k_t * g.k_e / g.R_a
+    return g.M - g.L_a / g.R_a * b_e
 
 
 def box_centre(cfg: PhysicalConfig) -> Workpiece:
@@ -226,6 +258,18 @@ def pack(cfg: PhysicalConfig, ctx: PackContext) -> tuple[np.ndarray, np.ndarray,
     Bv[0] = lf
     af, g0, g1, gc = hold_weights(A, Bv, Ts)
     au, hu = zoh(A, Bv, Ts)
+    # The input chain behind the armature lag: one 6-state system (lag, then the chain), exact for the held u.
+    lag = {"lagon": 0.0, "lphi": 0.0, "lh": 0.0, "hul": np.zeros(5), "gl": np.zeros(5)}
+    if cfg.armature_lag and g.L_a > 0.0:
+        tau = g.L_a / g.R_a
+        A6 = np.zeros((6, 6))
+        A6[0, 0] = -1.0 / tau
+        A6[1, 0] = lf
+        A6[1:, 1:] = A
+        B6 = np.zeros(6)
+        B6[0] = 1.0 / tau
+        a6, h6 = zoh(A6, B6, Ts)
+        lag = {"lagon": 1.0, "lphi": a6[0, 0], "lh": h6[0], "hul": h6[1:], "gl": a6[1:, 0]}
     G = bank.nominal_transfer(g, nominal)
     zf = -np.polymul([g.M, g.B, 0.0], [g.b_s, g.k_s])
     own = {
@@ -234,7 +278,8 @@ def pack(cfg: PhysicalConfig, ctx: PackContext) -> tuple[np.ndarray, np.ndarray,
         "nom": wp_nom, "forget": cfg.forgetting, "p0": cfg.p0,
         "invz": 1.0 / bank.reference_scale(lambda sv: np.polyval(zf, sv) / (sv + lf) ** 5 * G(sv)),
         "af": np.tril(af), "g0f": g0, "g1f": g1, "gcf": gc, "au": np.tril(au), "hu": hu,
-        "r": _chain_regression_map(g, lf), "refresh": max(1, round(cfg.canonical_refresh_s / Ts)),
+        "r": _chain_regression_map(g if cfg.armature_lag else dataclasses.replace(g, L_a=0.0), lf),
+        "refresh": max(1, round(cfg.canonical_refresh_s / Ts)), **lag,
     }
     for name, value in own.items():
         p[name][0] = value

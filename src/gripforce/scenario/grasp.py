@@ -51,7 +51,13 @@ class Grasp(Params):
     identification: str = choice("auto", ("auto", "on", "off"),
                                  "an open-loop identification phase at the contact (the reference multisine) before "
                                  "force control; auto: for the controllers that need identified parameters (vss-ao)")
-    identify_s: float = param(0.3, "s", doc="duration of that identification phase")
+    identify_s: float = param(1.3, "s", doc="duration of that identification phase (it starts after the brake); "
+                              "the estimator adapts from identify_delay_s after the contact on, so the defaults leave "
+                              "about the reference protocol's 1 s of adaptation")
+    identify_delay_s: float = param(0.3, "s", lo_open=False,
+                                    doc="with an identification phase, the estimator adapts only this long after "
+                                        "the contact (in place of adapt_delay_s): the estimates freeze after it, so "
+                                        "the start-up transient of its filters must have died out (docs/grasp.md)")
     identify_offset_V: float = param(0.5, "V", lo=-24.0, doc="mean of its input (spec §6: 0.5 V)")
     identify_amplitude_V: float = param(0.12, "V", lo_open=False, hi=24.0, doc="its amplitude per sine (0.12 V)")
     adapt_delay_s: float = param(0.1, "s", lo_open=False,
@@ -79,3 +85,7 @@ class Grasp(Params):
         if not self.release_threshold_N <= self.contact_threshold_N:
             raise ParameterError("grasp.release_threshold_N", self.release_threshold_N,
                                  f"(0, contact_threshold_N = {self.contact_threshold_N:g}] N")
+        if self.identification != "off" and not self.identify_delay_s < self.identify_s:
+            # The estimator would never adapt in the identification phase, and its estimate would stay the nominal.
+            raise ParameterError("grasp.identify_delay_s", self.identify_delay_s,
+                                 f"[0, identify_s = {self.identify_s:g}) s")

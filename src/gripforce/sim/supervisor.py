@@ -292,6 +292,8 @@ def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
                                                "grasp_identification", False))
     n_id = float(round(g.identify_s / Ts)) if identify else 0.0
     adapt = g.adapt == "on" or (g.adapt == "auto" and n_id == 0.0)
+    # The estimates freeze after an identification phase, so it waits longer for the filters' start-up transient.
+    settle_s = g.identify_delay_s if identify else g.adapt_delay_s
     vals = {
         "ts": Ts, "force": sc.protocol.force_N, "v_a": g.approach_speed_m_per_s, "x_max": g.max_travel_m,
         "m_count": m_count, "thr_on": g.contact_threshold_N, "thr_jump": g.contact_jump_N,
@@ -300,7 +302,7 @@ def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
         "kb": g.brake_gain_V_s_per_m, "n_brake": float(round(g.brake_max_s / Ts)),
         "bump_decay": math.exp(-Ts / g.bumpless_tau_s) if g.bumpless_tau_s > 0.0 else 0.0,  # 0: no transfer
         "n_ramp": float(round(g.force_ramp_s / Ts)), "n_hold": float(round(g.hold_s / Ts)),
-        "adapt": 1.0 if adapt else 0.0, "n_id": n_id, "n_settle": float(round(g.adapt_delay_s / Ts)),
+        "adapt": 1.0 if adapt else 0.0, "n_id": n_id, "n_settle": float(round(settle_s / Ts)),
         "id_off": g.identify_offset_V, "id_amp": g.identify_amplitude_V, "v_r": g.release_speed_m_per_s, "ku": K_u,
         "uff": B / K_u,
         "kp": kp, "kd": kd, "phi": phi, "gu": gam[:, 0], "gf": gam[:, 1], "lx": np.array([l1, l2]),
