@@ -14,6 +14,7 @@ own trace (the true force, the command) and closed forms typed in here, never fr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -44,11 +45,16 @@ def _grasp(**kw) -> Grasp:
 _IDENTIFY_S = Grasp().identify_s
 
 
+def _identifies(controller: str) -> bool:
+    return bool(getattr(registry.get("controller", controller).config, "grasp_identification", False))
+
+
 @pytest.fixture(scope="module", params=CONTROLLERS)
 def box_run(request):
     c = request.param
     scs = [Scenario(controller=c, workpiece=w, gripper=REALISTIC, sensor=Sensor(noise_std_N=0.01, seed=21),
-                    grasp=_grasp(duration_s=1.4 + _IDENTIFY_S) if c == "vss-ao" else _grasp()) for w in WORKPIECES]
+                    grasp=_grasp(duration_s=1.4 + _IDENTIFY_S) if _identifies(c) else _grasp())
+           for w in WORKPIECES]
     return c, simulate_batch(scs, n_traces=len(scs))
 
 
@@ -65,6 +71,22 @@ def test_grasp_completes_for_every_controller_on_the_box(box_run):
         assert gm["false_contacts"] == 0.0, where
         assert np.any(phase[i] == RELEASE) and math.isfinite(gm["impact_peak_N"]), where
         assert gm["peak_current_A"] <= REALISTIC.i_max * (1.0 + 1e-12), where  # the amplifier's limit holds
+
+
+def test_adaptation_starts_its_delay_after_the_contact(box_run):
+    """The estimate first moves Grasp.identify_delay_s after the detection with an identification phase (vss-ao),
+    Grasp.adapt_delay_s without (the field defaults, 0.3 s and 0.1 s); without an estimator there is none."""
+    c, r = box_run
+    est = r.traces[:, :, 7:10]  # m_w, b_w, k_w estimates (the estimator's published output)
+    if not registry.get("controller", c).uses_estimator:
+        assert np.all(np.isnan(est[:, :int(r.steps.min())])), c
+        return
+    delay = Grasp().identify_delay_s if _identifies(c) else Grasp().adapt_delay_s
+    for i in range(len(WORKPIECES)):
+        ph = r.traces[i, :, -1]
+        k_det = int(np.argmax(ph != 0.0))  # the detection sample (first sample out of the approach)
+        moved = np.any(est[i] != est[i, 0], axis=1)
+        assert int(np.argmax(moved)) - k_det == round(delay / 1e-4), (c, i)
 
 
 def test_sensor_force_never_negative_in_grasp(box_run):
@@ -239,10 +261,31 @@ def test_grasp_section_validation():
         Grasp(gap_m=-0.001)
     with pytest.raises(ParameterError, match="approach_speed_m_per_s"):
         Grasp(approach_speed_m_per_s=0.0)
-    # an identification phase that ends before adaptation starts would leave the nominal estimate
+    # an identification phase that ends before adaptation starts would leave the nominal estimate: an error for
+    # the controller that runs one (vss-ao), none for one that does not, or with the identification off
+    from gripforce.sim.supervisor import pack_supervisor
+
+    short = Grasp(identify_s=0.2)
     with pytest.raises(ParameterError, match=r"identify_delay_s = 0\.3.*\[0, identify_s = 0\.2\) s"):
-        Grasp(identify_s=0.2)
-    assert Grasp(identify_s=0.2, identification="off").identify_s == 0.2
+        pack_supervisor(Scenario(controller="vss-ao", grasp=short))
+    pack_supervisor(Scenario(controller="sta", grasp=short))
+    pack_supervisor(Scenario(controller="vss-ao", grasp=dataclasses.replace(short, identification="off")))
+
+
+def test_short_identification_grasp_is_reported(caplog):
+    from gripforce.sim.supervisor import pack_supervisor
+
+    # 5 mm at 0.1 m/s, a 10 ms brake, 1.3 s of identification and a 0.3 s hold: at least 1.66 s
+    with caplog.at_level("WARNING", logger="gripforce.sim.supervisor"):
+        pack_supervisor(Scenario(controller="vss-ao", grasp=Grasp(gap_m=0.005, approach_speed_m_per_s=0.1,
+                                                                   duration_s=0.8)))
+    assert "grasp.duration_s = 0.8 s ends before the hold" in caplog.text and "1.66 s" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="gripforce.sim.supervisor"):
+        pack_supervisor(Scenario(controller="vss-ao", grasp=Grasp(gap_m=0.005, approach_speed_m_per_s=0.1,
+                                                                   duration_s=1.7)))
+        pack_supervisor(Scenario(controller="sta", grasp=Grasp(duration_s=0.8)))
+    assert caplog.text == ""
 
 
 def test_cli_grasp_json_and_usage_errors():

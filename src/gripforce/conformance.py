@@ -182,8 +182,9 @@ def _grasp_scenario(controller: str, estimator: str | None) -> Any:
     return Scenario(controller=controller, estimator=estimator, workpiece=HARD,
                     gripper=Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048),
                     sensor=Sensor(noise_std_N=0.01, seed=5),
+                    # a short identification (vss-ao: 0.2 s adapting) so that force control runs within 0.4 s
                     grasp=Grasp(gap_m=0.002, approach_speed_m_per_s=0.1, hold_s=0.1, release_speed_m_per_s=0.1,
-                                duration_s=0.4))
+                                identify_s=0.3, identify_delay_s=0.1, duration_s=0.4))
 
 
 def _check_grasp(name: str, controller: str, estimator: str | None, c: bool, workdir: Path | None) -> list[str]:

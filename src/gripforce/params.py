@@ -206,6 +206,11 @@ class Gripper(Params):
         return self.b_r + (self.n / self.r) ** 2 * (self.B_m + self.k_t * self.k_e / self.R_a)
 
     @property
+    def B_e(self) -> float:
+        """Back-EMF part of ``B``, ``(n/r)^2 k_t k_e / R_a`` [N*s/m] (the part the armature inductance lags)."""
+        return (self.n / self.r) ** 2 * self.k_t * self.k_e / self.R_a
+
+    @property
     def K_u(self) -> float:
         """Stall force per volt, ``A_m n k_t / (r R_a)`` [N/V]; also the plant's DC gain."""
         return self.A_m * self.n * self.k_t / (self.r * self.R_a)

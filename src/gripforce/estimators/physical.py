@@ -231,8 +231,7 @@ def effective_mass(g: Gripper) -> float:
     """``M - tau_e B_e`` [kg]: the lumped mass seen through the armature lag (``M`` when ``L_a = 0``)."""
     if g.L_a <= 0.0:
         return g.M
-    b_e = (g.n / g.r) ** 2 * g.k_t * g.k_e / g.R_a
-    return g.M - g.L_a / g.R_a * b_e
+    return g.M - g.L_a / g.R_a * g.B_e
 
 
 def box_centre(cfg: PhysicalConfig) -> Workpiece:

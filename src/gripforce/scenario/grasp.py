@@ -85,7 +85,3 @@ class Grasp(Params):
         if not self.release_threshold_N <= self.contact_threshold_N:
             raise ParameterError("grasp.release_threshold_N", self.release_threshold_N,
                                  f"(0, contact_threshold_N = {self.contact_threshold_N:g}] N")
-        if self.identification != "off" and not self.identify_delay_s < self.identify_s:
-            # The estimator would never adapt in the identification phase, and its estimate would stay the nominal.
-            raise ParameterError("grasp.identify_delay_s", self.identify_delay_s,
-                                 f"[0, identify_s = {self.identify_s:g}) s")

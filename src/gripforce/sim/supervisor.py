@@ -18,7 +18,8 @@ Phases (:data:`PHASES`, traced as the signal ``phase``):
     ``v_hat <= 0`` or ``brake_max_s``. The estimator runs from the contact sample on.
 ``identify`` (with ``identification`` on: the controllers that need identified parameters, vss-ao)
     The reference protocol's identification input (spec §6: a multisine around an offset) in open loop for
-    ``identify_s``, the estimator adapting: the paper's identification phase, started at the contact. The
+    ``identify_s``: the paper's identification phase, started at the contact. The estimator adapts from
+    ``identify_delay_s`` after the contact on (its filters' start-up transient has died out by then). The
     estimates then freeze for the force phase (as in the paper) unless ``adapt = "on"``.
 ``squeeze``, ``hold``
     Force control: the registered controller on the reference that rises from the force at hand-over to
@@ -45,17 +46,22 @@ workpiece) before the brake acts.
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numba
 import numpy as np
 
 from gripforce import registry
+from gripforce.errors import ParameterError
 from gripforce.layout import new_record, record
 from gripforce.plant import zoh
 from gripforce.registry import controller_step, estimator_input, estimator_update
+from gripforce.scenario.grasp import Grasp
 from gripforce.scenario.types import Scenario
 from gripforce.sim.protocol import multisine_at
+
+_log = logging.getLogger(__name__)
 
 __all__ = ["APPROACH", "BRAKE", "HOLD", "IDENTIFY", "NO_CONTACT", "PARAMS", "PHASES", "RELEASE", "SQUEEZE", "STATE",
            "STOPPED", "grasp_sample", "pack_supervisor"]
@@ -263,6 +269,25 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
     return u_raw, u
 
 
+_warned: set[tuple[float, float]] = set()
+
+
+def _check_identification(g: Grasp, controller: str) -> None:
+    """The identification phase must adapt at all; warn (once per setting) when the run ends before the hold."""
+    if not g.identify_delay_s < g.identify_s:
+        # The estimator would never adapt in the identification phase: its estimate would stay the nominal one.
+        raise ParameterError("grasp.identify_delay_s", g.identify_delay_s, f"[0, identify_s = {g.identify_s:g}) s")
+    # The earliest the hold can end: the free approach over the gap, the longest brake, the identification, the
+    # ramp and the hold (the touch time is not known before the run; this bound ignores the servo's start).
+    need = g.gap_m / g.approach_speed_m_per_s + g.brake_max_s + g.identify_s + g.force_ramp_s + g.hold_s
+    key = (g.duration_s, need)
+    if g.duration_s < need and key not in _warned:
+        _warned.add(key)
+        _log.warning("grasp.duration_s = %g s ends before the hold does: %s first runs an identification phase of "
+                     "identify_s = %g s, so the grasp needs at least %.3g s (set grasp.duration_s)",
+                     g.duration_s, controller, g.identify_s, need)
+
+
 def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The supervisor's parameter and state records for a grasp scenario (the model gripper's view)."""
     g = sc.grasp
@@ -291,6 +316,8 @@ def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
         g.identification == "auto" and getattr(registry.get("controller", sc.controller).config,
                                                "grasp_identification", False))
     n_id = float(round(g.identify_s / Ts)) if identify else 0.0
+    if identify:
+        _check_identification(g, sc.controller)
     adapt = g.adapt == "on" or (g.adapt == "auto" and n_id == 0.0)
     # The estimates freeze after an identification phase, so it waits longer for the filters' start-up transient.
     settle_s = g.identify_delay_s if identify else g.adapt_delay_s
