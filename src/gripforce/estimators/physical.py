@@ -6,13 +6,15 @@ realised as a chain of first-order sections (a Jordan block), discretised exactl
 onto the known box (the value used is clipped, never the RLS state); the canonical theta follows from §4.1.
 
 With an armature inductance in the model gripper (issue #13) the voltage reaches the force through the armature's
-lag ``tau_e = L_a / R_a``: ``M s^2 x + b_r s x + B_e s x / (tau_e s + 1) = K_u u / (tau_e s + 1) - F``, with ``B_e``
-the back-EMF part of ``B``. The regression then takes the lagged input ``u / (tau_e s + 1)`` (an extra first-order
-section in front of the input chain, discretised exactly with it) and the mass ``M - tau_e B_e``, the expansion
-``B_e s / (tau_e s + 1) = B_e s - tau_e B_e s^2 + O(tau_e^2 s^3)`` (0.2 % of ``M s^2`` at 1e3 rad/s). Without it
-the regression reads the lag as a light workpiece: ``m_w`` falls to its lower bound on viscous workpieces, and the
-identified model gets a zero at ``-b_w / m_w = -1e5`` rad/s that the paper's equivalent control cannot run on
-(docs/grasp.md). With ``L_a = 0`` nothing changes, bit for bit.
+lag ``tau_e = L_a / R_a``: ``M s^2 x + B_mech s x + B_e s x / (tau_e s + 1) = K_u u / (tau_e s + 1) - F``, with
+``B_e = (n/r)^2 k_t k_e / R_a`` (``Gripper.B_e``) the back-EMF part of ``B`` and ``B_mech = B - B_e`` the rest. The
+regression then takes the lagged input ``u / (tau_e s + 1)`` (an extra first-order section in front of the input
+chain, discretised exactly with it) and the mass ``M - tau_e B_e``, from ``B_e s / (tau_e s + 1) = B_e s - tau_e
+B_e s^2 + O(tau_e^2 s^3)``. The neglected term changes the workpiece impedance the regression sees by 2e-5 at 6 Hz,
+0.2 % at 41 Hz and 1.6 % at 107 Hz (the multisine's top line) on ``b_w = 1000 N*s/m``; the 5th-order filter weights
+the low lines (docs/estimators.md). Without it the regression reads the lag as a light workpiece: ``m_w`` falls to
+its lower bound on viscous workpieces, and the identified model gets a zero at ``-b_w / m_w = -1e5`` rad/s that
+the paper's equivalent control cannot run on (docs/grasp.md). With ``L_a = 0`` nothing changes, bit for bit.
 """
 
 from __future__ import annotations
