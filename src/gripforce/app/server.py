@@ -11,6 +11,7 @@ delayed acknowledgement (40 ms on Linux), which stalled the last buffer of nearl
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -64,6 +65,11 @@ def serve(*, host: str = "127.0.0.1", port: int = 8000, config: str | None = Non
 
     cfg = app_config(config, sweep)
     run_setting(cfg.setting)  # load or compile the kernel before the first page needs it
+    # Loading or compiling the kernel leaves 2-4e5 long-lived objects (numba's and LLVM's); a full collection over
+    # them took 50 ms (cache loaded) to 160 ms (compiled) here, and it fell inside a redraw whenever the
+    # allocations of one crossed the collector's threshold. Frozen, they are no longer traversed.
+    gc.collect()
+    gc.freeze()
     try:
         sockets, actual = bind_sockets(host, port)
     except OSError as exc:
