@@ -36,6 +36,7 @@ from gripforce import registry
 from gripforce.estimators import PhysicalConfig
 from gripforce.params import HARD, KNOWN_BOX, SOFT, Gripper, Workpiece
 from gripforce.sim.grasp_engine import GRASP_METRICS
+from gripforce.sim.supervisor import runs_identification
 from gripforce.simulate import Grasp, Scenario, Sensor, SimulationConfig, simulate_batch
 
 GRIPPER = Gripper(L_a=0.24e-3, i_max=5.0, counts_per_rev=2048)
@@ -79,10 +80,9 @@ def run(controller: str, Ts: float, wps: list[Workpiece], gaps: tuple[float, ...
     ``duration`` [s] is that of a grasp without an identification phase; a controller that runs one (vss-ao) gets
     ``identify_s`` more, so that every controller has the same time for force control, hold and release.
     """
-    ident = grasp.get("identification", "auto")
-    if ident == "on" or (ident == "auto" and getattr(registry.get("controller", controller).config,
-                                                      "grasp_identification", False)):
-        duration += Grasp(**grasp).identify_s
+    g = Grasp(**grasp)
+    if runs_identification(g, controller):
+        duration += g.identify_s
     scs, keys = [], []
     for iw, w in enumerate(wps):
         for gap in gaps:

@@ -19,7 +19,6 @@ the paper's equivalent control cannot run on (docs/grasp.md). With ``L_a = 0`` n
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -199,9 +198,9 @@ def update(p, s, out, y: float, adapt: bool) -> None:
     bank.bank_finish(p, s, out, y, q_new)
 
 
-def _chain_regression_map(g: Gripper, lam_f: float) -> np.ndarray:
-    """4x10 map from the DC-normalised chain states to ``(z, phi_m, phi_b, phi_k)`` (spec §4.3), with the mass
-    ``M - tau_e B_e`` of the lagged input when the gripper has an armature inductance (module docstring).
+def _chain_regression_map(g: Gripper, lam_f: float, M: float) -> np.ndarray:
+    """4x10 map from the DC-normalised chain states to ``(z, phi_m, phi_b, phi_k)`` (spec §4.3), with the lumped
+    mass ``M`` [kg]: ``g.M``, or ``M - tau_e B_e`` behind the armature lag (module docstring).
 
     Chain state ``c_j = lam_f^j F/(s + lam_f)^j`` (j = 1..5), likewise for u. ``s^k/(s + lam_f)^5`` is
     ``sum_i C(k, i) (-lam_f)^(k-i) (s + lam_f)^(i-5)``, because ``s = (s + lam_f) - lam_f``.
@@ -217,7 +216,6 @@ def _chain_regression_map(g: Gripper, lam_f: float) -> np.ndarray:
                 out[j - 1] += coef * math.comb(k, i) * (-lam_f) ** (k - i) / lam_f**j
         return out
 
-    M = effective_mass(g)
     q_f = np.array([M, g.B + g.b_s, g.k_s])
     q_u = -g.K_u * np.array([g.b_s, g.k_s])
     z_f = -np.polymul([M, g.B, 0.0], [g.b_s, g.k_s])
@@ -227,13 +225,6 @@ def _chain_regression_map(g: Gripper, lam_f: float) -> np.ndarray:
         rmap[r, :5] = row(np.concatenate([q_f, np.zeros(shift)]))
         rmap[r, 5:] = row(np.concatenate([q_u, np.zeros(shift)]))
     return rmap
-
-
-def effective_mass(g: Gripper) -> float:
-    """``M - tau_e B_e`` [kg]: the lumped mass seen through the armature lag (``M`` when ``L_a = 0``)."""
-    if g.L_a <= 0.0:
-        return g.M
-    return g.M - g.L_a / g.R_a * g.B_e
 
 
 def box_centre(cfg: PhysicalConfig) -> Workpiece:
@@ -261,8 +252,10 @@ def pack(cfg: PhysicalConfig, ctx: PackContext) -> tuple[np.ndarray, np.ndarray,
     au, hu = zoh(A, Bv, Ts)
     # The input chain behind the armature lag: one 6-state system (lag, then the chain), exact for the held u.
     lag = {"lagon": 0.0, "lphi": 0.0, "lh": 0.0, "hul": np.zeros(5), "gl": np.zeros(5)}
+    mass = g.M
     if cfg.armature_lag and g.L_a > 0.0:
         tau = g.L_a / g.R_a
+        mass = g.M - tau * g.B_e  # the lumped mass seen through the lag (module docstring)
         A6 = np.zeros((6, 6))
         A6[0, 0] = -1.0 / tau
         A6[1, 0] = lf
@@ -279,7 +272,7 @@ def pack(cfg: PhysicalConfig, ctx: PackContext) -> tuple[np.ndarray, np.ndarray,
         "nom": wp_nom, "forget": cfg.forgetting, "p0": cfg.p0,
         "invz": 1.0 / bank.reference_scale(lambda sv: np.polyval(zf, sv) / (sv + lf) ** 5 * G(sv)),
         "af": np.tril(af), "g0f": g0, "g1f": g1, "gcf": gc, "au": np.tril(au), "hu": hu,
-        "r": _chain_regression_map(g if cfg.armature_lag else dataclasses.replace(g, L_a=0.0), lf),
+        "r": _chain_regression_map(g, lf, mass),
         "refresh": max(1, round(cfg.canonical_refresh_s / Ts)), **lag,
     }
     for name, value in own.items():

@@ -64,7 +64,7 @@ from gripforce.sim.protocol import multisine_at
 _log = logging.getLogger(__name__)
 
 __all__ = ["APPROACH", "BRAKE", "HOLD", "IDENTIFY", "NO_CONTACT", "PARAMS", "PHASES", "RELEASE", "SQUEEZE", "STATE",
-           "STOPPED", "grasp_sample", "pack_supervisor"]
+           "STOPPED", "grasp_sample", "pack_supervisor", "runs_identification"]
 
 APPROACH = 0
 BRAKE = 1
@@ -269,6 +269,14 @@ def grasp_sample(gp, gs, ep, es, eo, cp, cs, co, y: float, count: int, u_max: fl
     return u_raw, u
 
 
+def runs_identification(g: Grasp, controller: str) -> bool:
+    """Whether a grasp runs the identification phase at the contact: ``identification = "on"``, or ``"auto"`` for a
+    controller that needs identified parameters (its config's ``grasp_identification``: vss-ao)."""
+    return g.identification == "on" or (
+        g.identification == "auto" and bool(getattr(registry.get("controller", controller).config,
+                                                    "grasp_identification", False)))
+
+
 _warned: set[tuple[float, float]] = set()
 
 
@@ -312,9 +320,7 @@ def pack_supervisor(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     kp = M * w * w / K_u
     kd = max(0.0, (2.0 * M * w - B) / K_u)
     m_count = 2.0 * math.pi * m.r / (m.n * m.counts_per_rev) if m.counts_per_rev > 0 else 0.0
-    identify = g.identification == "on" or (
-        g.identification == "auto" and getattr(registry.get("controller", sc.controller).config,
-                                               "grasp_identification", False))
+    identify = runs_identification(g, sc.controller)
     n_id = float(round(g.identify_s / Ts)) if identify else 0.0
     if identify:
         _check_identification(g, sc.controller)
